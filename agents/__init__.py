@@ -1,0 +1,21 @@
+"""Hand-written TD3 (Fujimoto et al. 2018) in Flax for batches of agents.
+
+Generic over environments with the gymnax-1.0-style contract (reset, step with
+auto-reset and info["final_obs"], step_env, default_params, Box spaces).
+"""
+
+from agents.buffer import ReplayBuffer, buffer_nbytes
+from agents.config import TD3Config
+from agents.td3 import TrainState
+from agents.train import make_train, make_train_chunks
+from agents.validate import validate_config
+
+__all__ = [
+    "ReplayBuffer",
+    "TD3Config",
+    "TrainState",
+    "buffer_nbytes",
+    "make_train",
+    "make_train_chunks",
+    "validate_config",
+]

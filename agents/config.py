@@ -1,0 +1,87 @@
+"""TD3 configuration: a frozen pytree whose numeric hyper-parameters are leaves.
+
+Shapes, sizes and counts are static (``pytree_node=False``) so the compiled program
+depends on them; the float hyper-parameters are leaves, so ``jax.vmap`` can map over
+a batch of them (call ``make_train`` inside the mapped function).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any
+
+import jax
+import numpy as np
+from flax import struct
+
+
+def _static(default: Any) -> Any:
+    return struct.field(pytree_node=False, default=default)
+
+
+@struct.dataclass
+class TD3Config:
+    """TD3 hyper-parameters (defaults: TD3 paper / CleanRL / sbx).
+
+    Numeric leaves (vmappable): learning_rate (actor and critic Adam step size),
+    gamma (discount per env step), tau (Polyak rate of eq. 11), policy_noise and
+    noise_clip (target smoothing noise std and clip, eq. 7, in normalised action
+    units, i.e. fractions of the half action range), exploration_noise (Gaussian
+    std in the same units), reward_scale (rewards are multiplied by it before they
+    are stored; returns reported are unscaled).
+
+    Static: total_steps (environment steps per agent), buffer_size (transitions
+    per agent), batch_size, learning_starts (uniform-random warm-up steps without
+    updates; None = total_steps / 20 clipped to [1000, 5000] and to at most a
+    quarter of total_steps), policy_delay (critic updates per actor/target
+    update), actor_hidden / critic_hidden (MLP widths), normalize_obs (scale
+    observations by the observation space's finite bounds), obs_dim / action_dim
+    (None = take from the env; set, they must match it), log_interval (env steps
+    per metrics row).
+    """
+
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005
+    policy_noise: float = 0.2
+    noise_clip: float = 0.5
+    exploration_noise: float = 0.1
+    reward_scale: float = 1.0
+    total_steps: int = _static(20_000)
+    buffer_size: int = _static(100_000)
+    batch_size: int = _static(256)
+    learning_starts: int | None = _static(None)
+    policy_delay: int = _static(2)
+    actor_hidden: tuple[int, ...] = _static((64, 64))
+    critic_hidden: tuple[int, ...] = _static((64, 64))
+    normalize_obs: bool = _static(True)
+    obs_dim: int | None = _static(None)
+    action_dim: int | None = _static(None)
+    log_interval: int = _static(1000)
+
+    @property
+    def warmup_steps(self) -> int:
+        """The resolved number of uniform-random warm-up steps."""
+        if self.learning_starts is not None:
+            return int(self.learning_starts)
+        auto = min(max(self.total_steps // 20, 1000), 5000)
+        return min(auto, self.total_steps // 4)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form (array leaves become nested lists)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, jax.core.Tracer):
+                v = "<traced>"
+            elif isinstance(v, tuple):
+                v = list(v)
+            elif not isinstance(v, bool | int | float | type(None) | str):
+                v = np.asarray(v).tolist()
+            out[f.name] = v
+        return out
+
+    def fingerprint(self) -> str:
+        """A canonical JSON string identifying this configuration."""
+        return json.dumps(self.to_dict(), sort_keys=True)

@@ -1,0 +1,128 @@
+"""TD3 state, initialisation and one update (paper eqs. 7-11) for a single agent."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from agents.buffer import ReplayBuffer, buffer_init
+from agents.config import TD3Config
+from agents.networks import Actor, Critic, TwinCritic, first_head
+from agents.spaces import Scaling, make_scaling
+
+
+@struct.dataclass
+class TrainState:
+    """Everything one agent needs to continue training (a pytree of arrays).
+
+    actor/critic params and their targets, Adam states, the replay buffer, the
+    env state and current observation, the rng key (raw uint32 (2,)), the env
+    step count, the running (unscaled) return of the current episode and the
+    obs/action scaling taken from the env's spaces.
+    """
+
+    actor: Any
+    actor_target: Any
+    critic: Any
+    critic_target: Any
+    actor_opt: Any
+    critic_opt: Any
+    buffer: ReplayBuffer
+    env_state: Any
+    obs: jax.Array
+    key: jax.Array
+    step: jax.Array
+    episode_return: jax.Array
+    scaling: Scaling
+
+
+class Nets:
+    """The flax modules and optimisers of one configuration."""
+
+    def __init__(self, config: TD3Config, action_dim: int):
+        self.actor = Actor(config.actor_hidden, action_dim)
+        self.critic = TwinCritic(config.critic_hidden)
+        self.q1 = Critic(config.critic_hidden)
+        self.actor_tx = optax.adam(config.learning_rate)
+        self.critic_tx = optax.adam(config.learning_rate)
+
+
+def raw_key(key: jax.Array) -> jax.Array:
+    """A raw uint32 key from either a typed key or a raw one."""
+    if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
+        return jax.random.key_data(key)
+    return key
+
+
+def init_state(config: TD3Config, nets: Nets, env: Any, env_params: Any,
+               key: jax.Array) -> TrainState:
+    """Fresh networks (targets equal to them), empty buffer, env reset."""
+    key = raw_key(key)
+    key, k_actor, k_critic, k_reset = jax.random.split(key, 4)
+    obs_space = env.observation_space(env_params)
+    act_space = env.action_space(env_params)
+    scaling = make_scaling(obs_space, act_space, config.normalize_obs)
+    obs, env_state = env.reset(k_reset, env_params)
+    act_dim = act_space.shape[0]
+    dummy_a = jnp.zeros((act_dim,), obs.dtype)
+    actor = nets.actor.init(k_actor, scaling.obs(obs))
+    critic = nets.critic.init(k_critic, scaling.obs(obs), dummy_a)
+    buf = buffer_init(config.buffer_size, obs.shape[0], act_dim, obs.dtype)
+    return TrainState(
+        actor=actor, actor_target=actor, critic=critic, critic_target=critic,
+        actor_opt=nets.actor_tx.init(actor), critic_opt=nets.critic_tx.init(critic),
+        buffer=buf, env_state=env_state, obs=obs, key=key,
+        step=jnp.zeros((), jnp.int32),
+        episode_return=jnp.zeros((), jnp.float32), scaling=scaling,
+    )
+
+
+def critic_update(config: TD3Config, nets: Nets, state: TrainState,
+                  batch: dict, key: jax.Array) -> tuple[TrainState, dict]:
+    """Eqs. 7-9: smoothed target action, min of target critics, MSE on both Qs."""
+    sc = state.scaling
+    next_obs = sc.obs(batch["next_obs"])
+    a_next = nets.actor.apply(state.actor_target, next_obs)
+    noise = jax.random.normal(key, a_next.shape, a_next.dtype) * config.policy_noise
+    noise = jnp.clip(noise, -config.noise_clip, config.noise_clip)
+    a_next = jnp.clip(a_next + noise, -1.0, 1.0)
+    q_next = nets.critic.apply(state.critic_target, next_obs, a_next).min(axis=0)
+    not_done = 1.0 - batch["terminated"].astype(q_next.dtype)
+    y = jax.lax.stop_gradient(batch["reward"] + config.gamma * not_done * q_next)
+    obs = sc.obs(batch["obs"])
+
+    def loss_fn(params):
+        q = nets.critic.apply(params, obs, batch["action"])  # (2, B)
+        return jnp.mean((q - y) ** 2, axis=-1).sum(), q
+
+    (loss, q), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.critic)
+    updates, opt = nets.critic_tx.update(grads, state.critic_opt, state.critic)
+    critic = optax.apply_updates(state.critic, updates)
+    state = state.replace(critic=critic, critic_opt=opt)
+    return state, {"critic_loss": loss, "q": q.mean()}
+
+
+def actor_update(config: TD3Config, nets: Nets, state: TrainState,
+                 obs_batch: jax.Array) -> tuple[TrainState, jax.Array]:
+    """Eq. 10 (maximise Q1(o, pi(o))) then the Polyak target updates of eq. 11."""
+    obs = state.scaling.obs(obs_batch)
+    q1_params = first_head(state.critic)
+
+    def loss_fn(params):
+        return -nets.q1.apply(q1_params, obs, nets.actor.apply(params, obs)).mean()
+
+    loss, grads = jax.value_and_grad(loss_fn)(state.actor)
+    updates, opt = nets.actor_tx.update(grads, state.actor_opt, state.actor)
+    actor = optax.apply_updates(state.actor, updates)
+    tau = config.tau
+    state = state.replace(
+        actor=actor, actor_opt=opt,
+        actor_target=optax.incremental_update(actor, state.actor_target, tau),
+        critic_target=optax.incremental_update(
+            state.critic, state.critic_target, tau),
+    )
+    return state, loss

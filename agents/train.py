@@ -1,0 +1,160 @@
+"""The TD3 training loop under lax.scan: one scan, or chunks of it.
+
+Loop structure (all static): a run is total_steps / log_interval blocks; a block is
+log_interval / policy_delay iterations; an iteration is policy_delay times (one env
+step, store, one critic update) then one actor update and the target updates.
+Updates are skipped (lax.cond) while the env step count is below the warm-up.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from agents.buffer import buffer_add, buffer_sample
+from agents.config import TD3Config
+from agents.td3 import Nets, TrainState, actor_update, critic_update, init_state
+from agents.validate import validate_chunk_steps, validate_config
+
+Metrics = dict[str, jax.Array]
+
+
+def _act(config: TD3Config, nets: Nets, state: TrainState,
+         key: jax.Array) -> jax.Array:
+    """Normalised action: uniform in warm-up, else pi(o) + N(0, expl_noise)."""
+    k_uni, k_noise = jax.random.split(key)
+    a = nets.actor.apply(state.actor, state.scaling.obs(state.obs))
+    a = a + config.exploration_noise * jax.random.normal(k_noise, a.shape, a.dtype)
+    uniform = jax.random.uniform(k_uni, a.shape, a.dtype, -1.0, 1.0)
+    return jnp.where(state.step < config.warmup_steps, uniform, jnp.clip(a, -1, 1))
+
+
+def _env_step(config, nets, env, env_params, state: TrainState, key):
+    """Act, step the env (auto-reset), store (o, a, r*scale, final_obs, term)."""
+    k_act, k_env = jax.random.split(key)
+    a = _act(config, nets, state, k_act)
+    obs, env_state, reward, term, trunc, info = env.step(
+        k_env, state.env_state, state.scaling.action(a), env_params)
+    scaled = jnp.asarray(reward, jnp.float32) * config.reward_scale
+    buf = buffer_add(state.buffer, state.obs, a, scaled, info["final_obs"], term)
+    done = term | trunc
+    ep_ret = state.episode_return + reward
+    stats = {"episodes": done.astype(jnp.float32),
+             "return_sum": jnp.where(done, ep_ret, 0.0)}
+    state = state.replace(
+        buffer=buf, env_state=env_state, obs=obs, step=state.step + 1,
+        episode_return=jnp.where(done, 0.0, ep_ret).astype(jnp.float32))
+    return state, stats
+
+
+def _transition(config, nets, env, env_params, state: TrainState, _):
+    """One env step then one critic update (skipped during warm-up)."""
+    key, k_env, k_sample, k_noise = jax.random.split(state.key, 4)
+    state, stats = _env_step(config, nets, env, env_params,
+                             state.replace(key=key), k_env)
+    batch = buffer_sample(state.buffer, k_sample, config.batch_size)
+
+    def update(s):
+        return critic_update(config, nets, s, batch, k_noise)
+
+    def skip(s):
+        return s, {"critic_loss": jnp.zeros(()), "q": jnp.zeros(())}
+
+    learn = state.step > config.warmup_steps
+    state, info = jax.lax.cond(learn, update, skip, state)
+    return state, {**stats, **info, "obs_batch": batch["obs"],
+                   "learn": learn.astype(jnp.float32)}
+
+
+def _iteration(config, nets, env, env_params, state: TrainState, _):
+    """policy_delay transitions, then the delayed actor and target updates."""
+    state, out = jax.lax.scan(
+        lambda s, x: _transition(config, nets, env, env_params, s, x),
+        state, None, length=config.policy_delay)
+    learn = out["learn"][-1] > 0
+    state, actor_loss = jax.lax.cond(
+        learn,
+        lambda s: actor_update(config, nets, s, out["obs_batch"][-1]),
+        lambda s: (s, jnp.zeros(())), state)
+    n_learn = out["learn"].sum()
+    metrics = {
+        "episodes": out["episodes"].sum(), "return_sum": out["return_sum"].sum(),
+        "critic_loss": out["critic_loss"].sum(), "q": out["q"].sum(),
+        "critic_updates": n_learn, "actor_loss": actor_loss,
+        "actor_updates": learn.astype(jnp.float32),
+    }
+    return state, metrics
+
+
+def _summarise(m: Metrics) -> Metrics:
+    """Per-block metrics from summed per-iteration ones (NaN where undefined)."""
+    def ratio(a, b):
+        return jnp.where(b > 0, a / jnp.maximum(b, 1), jnp.nan)
+
+    return {
+        "episodes": m["episodes"], "critic_updates": m["critic_updates"],
+        "mean_return": ratio(m["return_sum"], m["episodes"]),
+        "critic_loss": ratio(m["critic_loss"], m["critic_updates"]),
+        "q": ratio(m["q"], m["critic_updates"]),
+        "actor_loss": ratio(m["actor_loss"], m["actor_updates"]),
+    }
+
+
+def _block(config, nets, env, env_params, state: TrainState, _):
+    """log_interval env steps; returns one row of metrics."""
+    state, m = jax.lax.scan(
+        lambda s, x: _iteration(config, nets, env, env_params, s, x),
+        state, None, length=config.log_interval // config.policy_delay)
+    return state, _summarise(jax.tree.map(lambda x: x.sum(axis=0), m))
+
+
+def _prepare(config, env, env_params):
+    validate_config(config, env, env_params)
+    nets = Nets(config, env.action_space(env_params).shape[0])
+
+    def init(key: jax.Array) -> TrainState:
+        return init_state(config, nets, env, env_params, key)
+
+    def blocks(state: TrainState, n: int) -> tuple[TrainState, Metrics]:
+        return jax.lax.scan(
+            lambda s, x: _block(config, nets, env, env_params, s, x),
+            state, None, length=n)
+
+    return init, blocks
+
+
+def make_train(config: TD3Config, env: Any, env_params: Any
+               ) -> Callable[[jax.Array], tuple[TrainState, Metrics]]:
+    """train(key) -> (state, metrics): the whole run as one scan; pure, jittable.
+
+    metrics: dict of arrays of shape (total_steps / log_interval,): episodes
+    finished, mean_return of those (unscaled, NaN if none), critic_updates, mean
+    critic_loss, q and actor_loss. vmap over key, env_params or (by calling
+    make_train inside the mapped function) the config's numeric leaves.
+    """
+    init, blocks = _prepare(config, env, env_params)
+
+    def train(key: jax.Array) -> tuple[TrainState, Metrics]:
+        return blocks(init(key), config.total_steps // config.log_interval)
+
+    return train
+
+
+def make_train_chunks(config: TD3Config, env: Any, env_params: Any,
+                      chunk_steps: int
+                      ) -> tuple[Callable, Callable[[TrainState], Any], int]:
+    """(init(key) -> state, run_chunk(state) -> (state, metrics), n_chunks).
+
+    run_chunk advances chunk_steps env steps; n_chunks calls of it after init give
+    bit-identical state and metrics (concatenated) to make_train's train(key).
+    """
+    validate_chunk_steps(config, chunk_steps)
+    init, blocks = _prepare(config, env, env_params)
+
+    def run_chunk(state: TrainState) -> tuple[TrainState, Metrics]:
+        return blocks(state, chunk_steps // config.log_interval)
+
+    return init, run_chunk, config.total_steps // chunk_steps

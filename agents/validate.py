@@ -1,0 +1,123 @@
+"""Checks a TD3Config (and its fit to an environment) before anything compiles."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import jax
+import numpy as np
+
+from agents.config import TD3Config
+
+# field -> (low, high, low_inclusive, high_inclusive)
+_RANGES: dict[str, tuple[float, float, bool, bool]] = {
+    "learning_rate": (0.0, math.inf, False, False),
+    "gamma": (0.0, 1.0, True, True),
+    "tau": (0.0, 1.0, False, True),
+    "policy_noise": (0.0, math.inf, True, False),
+    "noise_clip": (0.0, math.inf, True, False),
+    "exploration_noise": (0.0, math.inf, True, False),
+    "reward_scale": (0.0, math.inf, False, False),
+}
+
+
+def _range_text(lo: float, hi: float, lo_in: bool, hi_in: bool) -> str:
+    return f"{'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'}"
+
+
+def _fail(name: str, value: Any, allowed: str) -> None:
+    raise ValueError(
+        f"TD3Config.{name} = {value!r} is invalid; allowed: {allowed}"
+    )
+
+
+def _check_numeric(config: TD3Config) -> None:
+    for name, (lo, hi, lo_in, hi_in) in _RANGES.items():
+        value = getattr(config, name)
+        if isinstance(value, jax.core.Tracer):
+            continue  # mapped hyper-parameters: checked by the caller, unbatched
+        v = np.asarray(value, dtype=np.float64)
+        ok = ~np.isnan(v)
+        ok &= (v >= lo) if lo_in else (v > lo)
+        ok &= (v <= hi) if hi_in else (v < hi)
+        if not np.all(ok):
+            _fail(name, value, _range_text(lo, hi, lo_in, hi_in))
+
+
+def _check_int(name: str, value: Any, lo: int, hi: float | None = None) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        _fail(name, value, "an integer")
+    if value < lo or (hi is not None and value > hi):
+        _fail(name, value, f"integers in [{lo}, {hi if hi is not None else 'inf'}]")
+
+
+def _check_static(c: TD3Config) -> None:
+    _check_int("total_steps", c.total_steps, 1)
+    _check_int("batch_size", c.batch_size, 1)
+    _check_int("buffer_size", c.buffer_size, 1)
+    if c.batch_size > c.buffer_size:
+        _fail("batch_size", c.batch_size,
+              f"at most buffer_size = {c.buffer_size}")
+    _check_int("policy_delay", c.policy_delay, 1)
+    _check_int("log_interval", c.log_interval, c.policy_delay)
+    if c.log_interval % c.policy_delay:
+        _fail("log_interval", c.log_interval,
+              f"a multiple of policy_delay = {c.policy_delay}")
+    if c.total_steps % c.log_interval:
+        _fail("total_steps", c.total_steps,
+              f"a multiple of log_interval = {c.log_interval}")
+    if c.learning_starts is not None:
+        _check_int("learning_starts", c.learning_starts, 0, c.total_steps)
+    for name in ("actor_hidden", "critic_hidden"):
+        sizes = getattr(c, name)
+        if not isinstance(sizes, tuple) or not all(
+            isinstance(s, int) and s >= 1 for s in sizes
+        ):
+            _fail(name, sizes, "a tuple of positive integers")
+
+
+def _space_dim(space: Any, what: str) -> int:
+    shape = tuple(space.shape)
+    if len(shape) != 1:
+        raise ValueError(f"env {what} shape {shape} must be one-dimensional")
+    return int(shape[0])
+
+
+def validate_config(config: TD3Config, env: Any = None, env_params: Any = None) -> None:
+    """Raise ValueError naming the field, its value and the allowed range.
+
+    Numeric leaves are checked when concrete (arrays are checked elementwise);
+    traced leaves (inside a user's vmap) are skipped. With an env, obs_dim and
+    action_dim are checked against env.observation_space / env.action_space.
+    """
+    if not isinstance(config, TD3Config):
+        raise TypeError(f"expected a TD3Config, got {type(config).__name__}")
+    _check_numeric(config)
+    _check_static(config)
+    if env is None:
+        return
+    params = env.default_params if env_params is None else env_params
+    obs_dim = _space_dim(env.observation_space(params), "observation_space")
+    act_dim = _space_dim(env.action_space(params), "action_space")
+    if config.obs_dim is not None and config.obs_dim != obs_dim:
+        _fail("obs_dim", config.obs_dim,
+              f"{obs_dim} (env.observation_space shape ({obs_dim},)) or None")
+    if config.action_dim is not None and config.action_dim != act_dim:
+        _fail("action_dim", config.action_dim,
+              f"{act_dim} (env.action_space shape ({act_dim},)) or None")
+
+
+def validate_chunk_steps(config: TD3Config, chunk_steps: int) -> None:
+    """chunk_steps must be a multiple of log_interval that divides total_steps."""
+    if (
+        not isinstance(chunk_steps, int | np.integer)
+        or chunk_steps < config.log_interval
+        or chunk_steps % config.log_interval
+        or config.total_steps % chunk_steps
+    ):
+        raise ValueError(
+            f"chunk_steps = {chunk_steps!r} is invalid; allowed: a multiple of "
+            f"log_interval = {config.log_interval} that divides total_steps = "
+            f"{config.total_steps}"
+        )

@@ -1,0 +1,32 @@
+"""glider_jax: a pure-JAX 6-DOF glider, its attitude controller, updrafts and the
+soaring environment of Zheng et al. ("Efficient sensorimotor cues for training a
+glider to soar autonomously"). Pure functions: jit, vmap and grad apply throughout.
+"""
+
+from glider_jax.airframe import Airframe
+from glider_jax.cues import CUE_NAMES, CUE_UNITS, NUM_CUES
+from glider_jax.env import Box, EnvState, SoaringEnv, cue_mask_from_names
+from glider_jax.env_params import EnvParams, make_env_params
+from glider_jax.flight import fly
+from glider_jax.state import FlightState
+from glider_jax.trim import trim_glide
+from glider_jax.updraft import GaussianUpdraft, StillAir, UniformWind
+
+__all__ = [
+    "CUE_NAMES",
+    "CUE_UNITS",
+    "NUM_CUES",
+    "Airframe",
+    "Box",
+    "EnvParams",
+    "EnvState",
+    "FlightState",
+    "GaussianUpdraft",
+    "SoaringEnv",
+    "StillAir",
+    "UniformWind",
+    "cue_mask_from_names",
+    "fly",
+    "make_env_params",
+    "trim_glide",
+]

@@ -1,0 +1,128 @@
+"""Parameters of the soaring task (paper sections 2.2-2.3, STUDY.md).
+
+Everything one may vmap over is a pytree leaf; the time steps and the episode
+length fix array shapes and loop counts, so they are static fields.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from flax import struct
+
+from glider_jax.airframe import DEG, Airframe
+from glider_jax.cues import NUM_CUES
+from glider_jax.updraft import GaussianUpdraft
+from glider_jax.validation import check_range, check_shape
+
+#: Bounds of the paper's action space (section 2.3.1), rad.
+PAPER_PITCH_LIMIT = 10.0 * DEG
+PAPER_ROLL_LIMIT = 60.0 * DEG
+
+#: The RK4 step inside each 1 s agent step. 0.02 s keeps the closed loop's
+#: 100 s episode return within 1e-3 J/kg and the position within 1 mm of a
+#: 0.002 s reference (tests/test_integration_accuracy.py measures it).
+DEFAULT_PHYSICS_STEP = 0.02
+
+
+@struct.dataclass
+class EnvParams:
+    """The soaring task. SI units and radians; the start heads along ``start_heading``.
+
+    cue_mask (12,): 1 where the observation shows the live cue, 0 where it shows
+    cue_fixed (12,), in observation units (a_w and tau scaled by K = 100).
+    """
+
+    airframe: Airframe = Airframe()
+    updraft: object = GaussianUpdraft()
+    start_x: float = -50.0  # m north, STUDY.md S0 training start
+    start_y: float = -50.0  # m east
+    start_altitude: float = 100.0  # m, paper section 2.3.4
+    start_airspeed: float = 8.0  # m/s, paper section 2.3.4
+    start_heading: float = 0.0  # rad, along +x (north)
+    cue_mask: np.ndarray = struct.field(default_factory=lambda: np.ones(NUM_CUES))
+    cue_fixed: np.ndarray = struct.field(default_factory=lambda: np.zeros(NUM_CUES))
+    pitch_limit: float = PAPER_PITCH_LIMIT  # rad, setpoint for action +-1
+    roll_limit: float = PAPER_ROLL_LIMIT  # rad
+    min_altitude: float = 20.0  # m, paper section 2.3.3
+    min_airspeed: float = 6.0  # m/s
+    max_airspeed: float = 30.0  # m/s
+    max_alpha: float = 14.0 * DEG  # rad, paper eq. 3
+    agent_step_s: float = struct.field(pytree_node=False, default=1.0)
+    physics_step_s: float = struct.field(pytree_node=False,
+                                         default=DEFAULT_PHYSICS_STEP)
+    episode_steps: int = struct.field(pytree_node=False, default=100)
+
+    @property
+    def substeps(self) -> int:
+        """RK4 steps per agent step."""
+        return int(round(self.agent_step_s / self.physics_step_s))
+
+    def validate(self) -> EnvParams:
+        """Raise ValueError naming the first bad field, its value and the range."""
+        self.airframe.validate()
+        self.updraft.validate()
+        check_range("EnvParams.pitch_limit", self.pitch_limit, low=0.0,
+                    high=PAPER_PITCH_LIMIT * (1 + 1e-9), low_open=True)
+        check_range("EnvParams.roll_limit", self.roll_limit, low=0.0,
+                    high=PAPER_ROLL_LIMIT * (1 + 1e-9), low_open=True)
+        check_shape("EnvParams.cue_mask", self.cue_mask, (NUM_CUES,))
+        check_shape("EnvParams.cue_fixed", self.cue_fixed, (NUM_CUES,))
+        check_range("EnvParams.cue_mask", self.cue_mask, low=0.0, high=1.0)
+        check_range("EnvParams.cue_fixed", self.cue_fixed, low=-1e6, high=1e6)
+        self._validate_envelope()
+        self._validate_timing()
+        return self
+
+    def _validate_envelope(self) -> None:
+        check_range("EnvParams.min_altitude", self.min_altitude, low=0.0)
+        check_range("EnvParams.min_airspeed", self.min_airspeed, low=0.0,
+                    low_open=True)
+        check_range("EnvParams.max_airspeed", self.max_airspeed, low=self._lo(
+            self.min_airspeed), high=60.0, low_open=True)
+        check_range("EnvParams.max_alpha", self.max_alpha, low=0.0,
+                    high=20.0 * DEG, low_open=True)
+        check_range("EnvParams.start_altitude", self.start_altitude,
+                    low=self._lo(self.min_altitude), high=1e4, low_open=True)
+        check_range("EnvParams.start_airspeed", self.start_airspeed,
+                    low=self._lo(self.min_airspeed),
+                    high=self._lo(self.max_airspeed, high=True))
+        check_range("EnvParams.start_x", self.start_x, low=-1e5, high=1e5)
+        check_range("EnvParams.start_y", self.start_y, low=-1e5, high=1e5)
+        check_range("EnvParams.start_heading", self.start_heading,
+                    low=-2 * math.pi, high=2 * math.pi)
+
+    @staticmethod
+    def _lo(value, high: bool = False) -> float | None:
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except TypeError:
+            return None
+        return float(arr.min() if high else arr.max())
+
+    def _validate_timing(self) -> None:
+        check_range("EnvParams.agent_step_s", self.agent_step_s, low=0.0, high=10.0,
+                    low_open=True)
+        check_range("EnvParams.physics_step_s", self.physics_step_s, low=0.0,
+                    high=0.05, low_open=True)
+        ratio = self.agent_step_s / self.physics_step_s
+        if abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ValueError(
+                f"EnvParams.physics_step_s = {self.physics_step_s:g} does not divide "
+                f"agent_step_s = {self.agent_step_s:g}: the allowed values are "
+                f"agent_step_s / n for a whole number n >= 1"
+            )
+        check_range("EnvParams.episode_steps", self.episode_steps, low=1, high=1e5)
+
+
+def make_env_params(**overrides) -> EnvParams:
+    """EnvParams with the paper's defaults and ``overrides``, validated.
+
+    Degrees are accepted at this edge as ``pitch_limit_deg``, ``roll_limit_deg``,
+    ``max_alpha_deg`` and ``start_heading_deg``.
+    """
+    for name in ("pitch_limit", "roll_limit", "max_alpha", "start_heading"):
+        if f"{name}_deg" in overrides:
+            overrides[name] = overrides.pop(f"{name}_deg") * DEG
+    return EnvParams(**overrides).validate()
