@@ -61,7 +61,9 @@ def scale_cues(cues: jax.Array) -> jax.Array:
     return cues * jnp.asarray(CUE_SCALE, cues.dtype)
 
 
-def cue_bounds(af: Airframe, field, max_airspeed: float = 30.0) -> tuple[jax.Array, jax.Array]:
+def cue_bounds(
+    af: Airframe, field, max_airspeed: float = 30.0
+) -> tuple[jax.Array, jax.Array]:
     """(low, high) (12,) of each observed cue inside the flight envelope.
 
     Rates within +-pi rad/s, V_h and V_a within the envelope's airspeed plus the

@@ -1,0 +1,95 @@
+"""The study's summaries (Figs. 8, 10, 12, 13, 16 and Table 5) from tidy rows."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+
+from glider_jax import CUE_NAMES
+from sweeps.masking import s3_pairs
+from sweeps.spec import EVAL_STARTS
+
+N_STARTS = len(EVAL_STARTS)
+
+
+def _per_start(rows, reduce) -> dict[str, np.ndarray]:
+    """Group rows by their key, then per start reduce R over fixed choices."""
+    groups: dict[str, list[list[float]]] = defaultdict(
+        lambda: [[] for _ in range(N_STARTS)])
+    for key, row in rows:
+        groups[key][row["eval_start"]].append(row["R"])
+    return {k: np.array([reduce(v) if v else np.nan for v in per])
+            for k, per in groups.items()}
+
+
+def best_s0_agent(rows: list[dict]) -> int:
+    """Index of the S0 seed with the highest R from its training start."""
+    ref = [r for r in rows if r["stage"] == "S0" and r["eval_start"] == 0]
+    return max(ref, key=lambda r: r["R"])["agent"]
+
+
+def s1_missing(rows: list[dict], baseline: np.ndarray) -> dict[str, np.ndarray]:
+    """Fig. 8: R_avg over the five fixed values, per held cue and start."""
+    out = {"all live": baseline}
+    out.update(_per_start(((r["held_cue"], r) for r in rows if r["stage"] == "S1"),
+                          np.mean))
+    return {k: out[k] for k in ["all live", *CUE_NAMES] if k in out}
+
+
+def s2_single(rows: list[dict]) -> dict[str, np.ndarray]:
+    """Fig. 10: R with the best of the five fixed values, per live cue and start."""
+    got = _per_start(((r["cues_live"], r) for r in rows if r["stage"] == "S2"),
+                     np.max)
+    return {k: got[k] for k in ["none", *CUE_NAMES] if k in got}
+
+
+def s3_pairs_table(rows: list[dict]) -> dict[str, np.ndarray]:
+    """Figs. 12-13: R (best fixed value) per live pair and start."""
+    got = _per_start(((r["cues_live"], r) for r in rows if r["stage"] == "S3"),
+                     np.max)
+    return {"+".join(p): got["+".join(p)] for p in s3_pairs() if "+".join(p) in got}
+
+
+def table5(pairs: dict[str, np.ndarray], baseline: np.ndarray) -> dict:
+    """Table 5: mean and max of R over the eight starts, tau pairs and 'all'."""
+    out = {}
+    for label, r in pairs.items():
+        if "tau" in label.split("+"):
+            other = [c for c in label.split("+") if c != "tau"][0]
+            out[f"tau+{other}"] = (float(np.mean(r)), float(np.max(r)))
+    out["all"] = (float(np.mean(baseline)), float(np.max(baseline)))
+    return out
+
+
+def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
+    """Fig. 16: per (combo, training start): the best seed's mean R over the
+    eight starts (seed chosen by R from its own training start, as in S0), and
+    the seeds' mean and spread."""
+    by_agent: dict[int, dict] = {}
+    for r in (r for r in rows if r["stage"] == "S4"):
+        a = by_agent.setdefault(r["agent"], {"R": np.full(N_STARTS, np.nan),
+                                             "row": r})
+        a["R"][r["eval_start"]] = r["R"]
+    groups: dict[tuple, list] = defaultdict(list)
+    for a in by_agent.values():
+        row = a["row"]
+        key = (row["cues_live"], (row["train_start_x"], row["train_start_y"]))
+        groups[key].append(a)
+    out = {}
+    for key, members in groups.items():
+        start_index = _start_index(key[1])
+        score = [m["R"][start_index] if start_index is not None else
+                 np.mean(m["R"]) for m in members]
+        best = members[int(np.argmax(score))]
+        means = np.array([np.mean(m["R"]) for m in members])
+        out[key] = {"best_mean": float(np.mean(best["R"])), "best_R": best["R"],
+                    "seed_means": means, "best_agent": best["row"]["agent"]}
+    return out
+
+
+def _start_index(xy) -> int | None:
+    for i, s in enumerate(EVAL_STARTS):
+        if abs(s[0] - xy[0]) < 1e-6 and abs(s[1] - xy[1]) < 1e-6:
+            return i
+    return None

@@ -1,0 +1,109 @@
+"""glider-sweep: the study's command line.
+
+  glider-sweep paper [--preset quick|paper|tiny] [--out DIR | --resume RUN_DIR]
+  glider-sweep evaluate CHECKPOINT_DIR [--starts ...] [--updraft ...] --out CSV
+  glider-sweep optimum --out DIR [--restarts N]
+
+Bad input prints one line naming the problem and what is allowed, exits with
+status 2 and leaves everything on disk as it was.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from sweeps.distributed import use_all_cpu_cores
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2
+        raise SystemExit(f"glider-sweep: error: {message}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="glider-sweep", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--distributed", action="store_true",
+                        help="call jax.distributed.initialize() (multi-host runs)")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    paper = sub.add_parser("paper", help="the paper's study S0-S4")
+    paper.add_argument("--preset", default=None,
+                       help="quick (minutes), paper (default, the paper's scale); "
+                            "with --resume, the run's own preset")
+    where = paper.add_mutually_exclusive_group()
+    where.add_argument("--out", type=Path, help="new run folder (must not exist)")
+    where.add_argument("--resume", type=Path, help="continue this run folder")
+    ev = sub.add_parser("evaluate", help="batch-evaluate saved agents")
+    ev.add_argument("checkpoint", type=Path, help="a run folder or its agents/")
+    ev.add_argument("--starts", default="eight",
+                    help="'eight' (STUDY.md) or 'x,y;x,y;...' in m (north, east)")
+    ev.add_argument("--updraft", default="w0=8,x_c=0,y_c=0,spread=2500",
+                    help="Gaussian updraft as 'w0=..,x_c=..,y_c=..,spread=..'")
+    ev.add_argument("--out", type=Path, required=True, help="CSV to write (new)")
+    opt = sub.add_parser("optimum", help="B2: the optimum per evaluation start")
+    opt.add_argument("--out", type=Path, required=True, help="folder for optimum.csv")
+    opt.add_argument("--restarts", type=int, default=64)
+    return parser
+
+
+def _default_out(preset: str) -> Path:
+    return Path("runs") / f"paper-{preset}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def cmd_paper(args) -> None:
+    from sweeps.rundir import RunDir, UsageError
+    from sweeps.spec import preset
+    from sweeps.study import run_paper
+
+    name = args.preset
+    if args.resume is not None and name is None:
+        name = RunDir.preset_of(args.resume)
+    try:
+        spec = preset(name or "paper")
+    except ValueError as err:
+        raise UsageError(str(err)) from err
+    command = "paper"
+    if args.resume is not None:
+        run = RunDir.open(args.resume, command, spec.to_dict())
+    else:
+        run = RunDir.create(args.out or _default_out(spec.preset), command,
+                            spec.to_dict())
+    print(f"run folder: {run.path}", file=sys.stderr)
+    run_paper(run, spec)
+    print(f"done: {run.path / 'report.md'}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    use_all_cpu_cores()
+    args = build_parser().parse_args(argv)
+    from sweeps.rundir import UsageError
+
+    try:
+        if args.distributed:
+            from sweeps.distributed import initialize_multihost
+
+            initialize_multihost()
+        if args.command == "paper":
+            cmd_paper(args)
+        elif args.command == "evaluate":
+            from sweeps.evaluate_cmd import cmd_evaluate
+
+            cmd_evaluate(args)
+        else:
+            from sweeps.optimum_cmd import cmd_optimum
+
+            cmd_optimum(args)
+    except (UsageError, FileExistsError) as err:
+        print(f"glider-sweep: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\nglider-sweep: interrupted; continue with --resume RUN_DIR",
+              file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""glider-sweep evaluate: fly saved agents from chosen starts in a chosen updraft."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+
+from glider_jax import GaussianUpdraft
+from sweeps.evaluation import RolloutBatch, fly, rows
+from sweeps.masking import eval_params
+from sweeps.policy_store import load_policies
+from sweeps.results import write_csv
+from sweeps.rundir import UsageError
+from sweeps.spec import EVAL_STARTS
+
+UPDRAFT_FIELDS = ("w0", "x_c", "y_c", "spread")
+
+
+def parse_starts(text: str) -> tuple[tuple[float, float], ...]:
+    """'eight' or 'x,y;x,y' (m) -> start positions."""
+    if text == "eight":
+        return EVAL_STARTS
+    try:
+        starts = tuple(tuple(float(v) for v in item.split(","))
+                       for item in text.split(";") if item.strip())
+    except ValueError:
+        starts = ()
+    if not starts or any(len(s) != 2 for s in starts):
+        raise UsageError(f"--starts {text!r} is not understood; allowed: 'eight' or "
+                         "'x,y;x,y;...' in metres")
+    return starts
+
+
+def parse_updraft(text: str) -> GaussianUpdraft:
+    """'w0=8,x_c=0,...' -> a validated GaussianUpdraft."""
+    values = {}
+    for item in filter(None, text.split(",")):
+        name, _, value = item.partition("=")
+        if name.strip() not in UPDRAFT_FIELDS:
+            raise UsageError(f"--updraft field {name.strip()!r} is unknown; allowed: "
+                             f"{', '.join(UPDRAFT_FIELDS)}")
+        try:
+            values[name.strip()] = float(value)
+        except ValueError as err:
+            raise UsageError(f"--updraft {name}={value!r} is not a number") from err
+    try:
+        return GaussianUpdraft(**values).validate()
+    except ValueError as err:
+        raise UsageError(str(err)) from err
+
+
+def _folder(path: Path) -> Path:
+    return path / "agents" if (path / "agents").is_dir() else path
+
+
+def cmd_evaluate(args) -> None:
+    starts = parse_starts(args.starts)
+    updraft = parse_updraft(args.updraft)
+    if args.out.exists():
+        raise UsageError(f"output {args.out} already exists; choose a new --out")
+    policy, table, spec = load_policies(_folder(args.checkpoint))
+    batch = RolloutBatch()
+    for a, agent in enumerate(table):
+        for s, start in enumerate(starts):
+            p = eval_params(start, agent.cues).replace(updraft=updraft)
+            batch.add(a, p, stage="evaluate", cues_live=agent.cues_label,
+                      held_cue="", fixed_choice="live", eval_start=s,
+                      eval_start_x=start[0], eval_start_y=start[1])
+    flown = fly(policy, batch, jax.random.PRNGKey(spec.seed))
+    write_csv(args.out, rows(batch, flown, table))
+    print(f"wrote {len(batch)} rollouts to {args.out}")

@@ -1,0 +1,85 @@
+"""Batched rollouts of saved or in-memory agents, as tidy rows.
+
+A rollout is (agent index, EnvParams): its start, live-cue mask and fixed values.
+Every rollout of a stage flies in one vmapped call of agents.evaluate_batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import agents
+from glider_jax import CUE_NAMES, SoaringEnv
+from sweeps.spec import AgentSpec
+
+
+@dataclass
+class RolloutBatch:
+    """Rollouts to fly: agent indices (n,), stacked EnvParams (n, ...), labels."""
+
+    agent_index: list[int] = field(default_factory=list)
+    params: list = field(default_factory=list)
+    labels: list[dict] = field(default_factory=list)
+
+    def add(self, agent: int, params, **labels) -> None:
+        self.agent_index.append(agent)
+        self.params.append(params)
+        self.labels.append(labels)
+
+    def __len__(self) -> int:
+        return len(self.agent_index)
+
+
+def _stack(trees):
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)
+
+
+def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
+        episode_steps: int = 100) -> dict[str, np.ndarray]:
+    """Fly a RolloutBatch; returns R (n,) and per-step trajectories (n, T, ...).
+
+    ``policy`` is an agents.Policy (or TrainState) batched over agents.
+    """
+    env = env or SoaringEnv()
+    idx = jnp.asarray(batch.agent_index)
+    pol = jax.tree.map(lambda x: x[idx], agents.policy_of(policy))
+    params = _stack(batch.params)
+    out = agents.evaluate_batch(pol, env, params, key, episodes=1,
+                                max_steps=episode_steps, trajectories=True)
+    traj = jax.tree.map(lambda x: np.asarray(x[:, 0]), out["trajectory"])
+    return {"R": np.asarray(out["returns"][:, 0]), "trajectory": traj}
+
+
+def rows(batch: RolloutBatch, flown: dict, table: list[AgentSpec]) -> list[dict]:
+    """One tidy row per rollout: labels, agent identity, start, R, flags."""
+    traj = flown["trajectory"]
+    terminated = traj["terminated"].any(axis=1)
+    steps = traj["valid"].sum(axis=1)
+    out = []
+    for i, (a, labels) in enumerate(zip(batch.agent_index, batch.labels, strict=True)):
+        agent = table[a]
+        out.append({
+            **labels,
+            "agent": a, "agent_group": agent.group, "agent_cues": agent.cues_label,
+            "train_start_x": agent.train_start[0],
+            "train_start_y": agent.train_start[1], "seed": agent.seed,
+            "R": float(flown["R"][i]), "steps": int(steps[i]),
+            "survived": bool(not terminated[i]),
+            "gained_energy": bool(flown["R"][i] > 0.0),
+        })
+    return out
+
+
+def cue_candidates(obs: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Five candidate fixed values per cue from one live flight: (12, 5).
+
+    obs (T, 12) observations along the flight (obs units), valid (T,) marks the
+    steps of the episode. Order: max, min, median, mean, 0 (FIXED_CHOICES).
+    """
+    o = obs[valid.astype(bool)]
+    return np.stack([o.max(0), o.min(0), np.median(o, 0), o.mean(0),
+                     np.zeros(len(CUE_NAMES))], axis=-1)

@@ -1,0 +1,20 @@
+"""glider-sweep optimum: the B2 bound for each of the eight evaluation starts."""
+
+from __future__ import annotations
+
+from sweeps.rundir import UsageError
+
+
+def cmd_optimum(args) -> None:
+    if args.restarts < 1:
+        raise UsageError(f"--restarts = {args.restarts} is invalid; allowed: >= 1")
+    if (args.out / "optimum.csv").exists():
+        raise UsageError(f"{args.out / 'optimum.csv'} already exists; choose a new "
+                         "--out")
+    from sweeps.optimum import run_optimum
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = run_optimum(args.out, restarts=args.restarts)
+    for row in rows:
+        print(f"start ({row['start_x']:6.1f}, {row['start_y']:6.1f})  "
+              f"R {row['R']:7.0f} J/kg")

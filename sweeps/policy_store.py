@@ -1,0 +1,73 @@
+"""Saved agents for evaluation: the policies (actor + scaling) and who they are.
+
+Layout: ``policy/`` (an orbax tree of the batched agents.Policy) and
+``agents.json`` (the study spec, the agent table, the TD3 config), written last;
+a folder without it is partial and is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import jax
+import orbax.checkpoint as ocp
+
+import agents
+from agents.checkpoint import abstract_state
+from glider_jax import SoaringEnv
+from sweeps.rundir import UsageError, atomic_write_text
+from sweeps.spec import AgentSpec, StudySpec
+
+META = "agents.json"
+
+
+def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
+                  config: agents.TD3Config) -> None:
+    """Write the policies of a trained batch to a new folder ``path``."""
+    if path.exists():
+        raise FileExistsError(f"refusing to overwrite {path}")
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.mkdir(parents=True)
+    with ocp.StandardCheckpointer() as ckptr:
+        ckptr.save(tmp.absolute() / "policy", agents.policy_of(state))
+        ckptr.wait_until_finished()
+    meta = {"spec": spec.to_dict(), "config": config.to_dict(),
+            "agents": [a.__dict__ for a in table]}
+    atomic_write_text(tmp / META, json.dumps(meta, indent=1))
+    os.replace(tmp, path)
+
+
+def _spec_from(d: dict) -> StudySpec:
+    tuples = {"hidden": tuple(d["hidden"]),
+              "s4_combos": tuple(tuple(c) for c in d["s4_combos"]),
+              "s4_train_starts": tuple(tuple(s) for s in d["s4_train_starts"])}
+    return StudySpec(**{**d, **tuples})
+
+
+def load_policies(path: Path):
+    """(policy batch, agent table, spec) from a folder written by save_policies."""
+    meta_file = path / META
+    if not (path / "policy").is_dir() or not meta_file.is_file():
+        raise UsageError(f"{path} holds no complete saved agents (need policy/ and "
+                         f"{META}); allowed: a run's 'agents' folder")
+    meta = json.loads(meta_file.read_text())
+    spec = _spec_from(meta["spec"])
+    table = [AgentSpec(a["group"], tuple(a["cues"]), tuple(a["train_start"]),
+                       a["seed"]) for a in meta["agents"]]
+    from sweeps.training import td3_config
+
+    config = td3_config(spec)
+    if config.to_dict() != meta["config"]:
+        raise UsageError(f"{path} was saved with another TD3 config than its spec "
+                         "gives; refusing to load it")
+    env = SoaringEnv()
+    like = agents.policy_of(abstract_state(config, env, env.default_params,
+                                           (len(table),)))
+    sharding = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    like = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype,
+                                                       sharding=sharding), like)
+    with ocp.StandardCheckpointer() as ckptr:
+        policy = ckptr.restore(path.absolute() / "policy", like)
+    return policy, table, spec

@@ -1,0 +1,87 @@
+"""report.md: each result of the run beside the paper's, and where they differ."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from sweeps import paper_reference as paper
+from sweeps.rundir import atomic_write_text
+
+
+def _table5(summary: dict) -> list[str]:
+    ours = summary["table5"]
+    lines = ["| cues | ours: mean R | ours: max R | paper: mean R | paper: max R |",
+             "|---|---:|---:|---:|---:|"]
+    for label, (p_mean, p_max) in paper.TABLE5.items():
+        o_mean, o_max = ours.get(label, (np.nan, np.nan))
+        lines.append(f"| {label} | {o_mean:.0f} | {o_max:.0f} | {p_mean:.0f} | "
+                     f"{p_max:.0f} |")
+    return lines
+
+
+def _ranking(table: dict, reduce=np.nanmean, reverse=True) -> list[str]:
+    scored = [(k, float(reduce(np.asarray(v, float)))) for k, v in table.items()]
+    return [k for k, _ in sorted(scored, key=lambda kv: kv[1], reverse=reverse)]
+
+
+def _s4_by_combo(summary: dict) -> dict[str, float]:
+    by: dict[str, list[float]] = {}
+    for key, g in summary["s4_groups"].items():
+        by.setdefault(key.split("@")[0], []).append(g["best_mean"])
+    return {k: float(np.mean(v)) for k, v in by.items()}
+
+
+def _verdicts(summary: dict) -> list[str]:
+    s1 = {k: v for k, v in summary["s1_missing"].items() if k != "all live"}
+    s2 = {k: v for k, v in summary["s2_single"].items() if k != "none"}
+    s4 = _s4_by_combo(summary)
+    harmful = _ranking(s1, reverse=False)[:3]
+    single = _ranking(s2)[:2]
+    s4_rank = [k for k, _ in sorted(s4.items(), key=lambda kv: -kv[1])]
+    t5 = summary["table5"]
+    out = []
+    checks = [
+        ("S1: the missing cues that hurt most", harmful, paper.S1_MOST_HARMFUL),
+        ("S2: the best single live cues", single, paper.S2_EFFECTIVE),
+        ("S4: the best retrained combinations", s4_rank[:3], paper.S4_RANKING_TOP),
+    ]
+    for what, ours, theirs in checks:
+        same = set(ours) == set(theirs[: len(ours)])
+        word = "agrees" if same else "differs"
+        out.append(f"- {what}: ours {', '.join(ours)}; paper {', '.join(theirs)} "
+                   f"-> {word}.")
+    all_mean = t5["all"][0]
+    word = "above" if all_mean > paper.TABLE5["all"][0] else "below"
+    out.append(f"- The all-cue agent's mean R over the eight starts is {all_mean:.0f} "
+               f"J/kg, {word} the paper's {paper.TABLE5['all'][0]:.0f} J/kg.")
+    return out
+
+
+def write_report(run_path: Path) -> Path:
+    """Write run_path/report.md from results.json and the manifest."""
+    summary = json.loads((run_path / "results.json").read_text())["summary"]
+    manifest = json.loads((run_path / "manifest.json").read_text())
+    s4 = _s4_by_combo(summary)
+    lines = [
+        f"# Study report ({manifest['spec']['preset']} preset)", "",
+        f"git {manifest['git_revision']}; devices {manifest.get('devices')}; "
+        f"stage seconds {json.dumps(manifest['stage_seconds'])}", "",
+        "## Frames", "", paper.FRAME_NOTE, "",
+        "## Table 5: pairs by masking (S3), R in J/kg over the eight starts", "",
+        *_table5(summary), "",
+        "## Fig. 16: retrained combinations (S4), best seed per training start,",
+        "mean over the eight starts and the three training starts", "",
+        "| rank | ours | mean R (J/kg) | paper's order |", "|---:|---|---:|---|",
+    ]
+    ranked = sorted(s4.items(), key=lambda kv: -kv[1])
+    for i, (k, v) in enumerate(ranked):
+        theirs = paper.S4_RANKING_TOP[i] if i < len(paper.S4_RANKING_TOP) else ""
+        lines.append(f"| {i + 1} | {k} | {v:.0f} | {theirs} |")
+    lines += ["", "## Where we agree and where we differ", "", *_verdicts(summary),
+              "", "Figures: figures/*.png; every rollout: results.csv.", ""]
+    path = run_path / "report.md"
+    atomic_write_text(path, "\n".join(lines))
+    return path

@@ -1,0 +1,70 @@
+"""Tidy results on disk: CSV (one row per rollout), JSON, trajectories (npz)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from sweeps.rundir import atomic_write_text
+
+COLUMNS = (
+    "stage", "cues_live", "held_cue", "fixed_choice", "agent", "agent_group",
+    "agent_cues", "train_start_x", "train_start_y", "seed", "eval_start",
+    "eval_start_x", "eval_start_y", "R", "steps", "survived", "gained_energy",
+)
+
+
+def write_csv(path: Path, rows: list[dict], columns=COLUMNS,
+              overwrite: bool = False) -> None:
+    """Write rows atomically; refuses to replace an existing file unless told
+    (a resumed stage rewrites what its interrupted attempt left)."""
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"refusing to overwrite {path}")
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: row.get(k, "") for k in columns})
+    atomic_write_text(path, buf.getvalue())
+
+
+def read_csv(path: Path) -> list[dict]:
+    """Rows back with numbers and flags parsed."""
+    ints = {"agent", "seed", "eval_start", "steps"}
+    floats = {"train_start_x", "train_start_y", "eval_start_x", "eval_start_y", "R"}
+    flags = {"survived", "gained_energy"}
+    out = []
+    with path.open() as f:
+        for row in csv.DictReader(f):
+            for k in ints & row.keys():
+                row[k] = int(row[k])
+            for k in floats & row.keys():
+                row[k] = float(row[k])
+            for k in flags & row.keys():
+                row[k] = row[k] == "True"
+            out.append(row)
+    return out
+
+
+def write_json(path: Path, obj) -> None:
+    atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=True,
+                                       default=_jsonable))
+
+
+def _jsonable(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"cannot write {type(x).__name__} as JSON")
+
+
+def write_npz(path: Path, **arrays) -> None:
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)

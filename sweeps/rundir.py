@@ -1,0 +1,119 @@
+"""The run folder: a manifest, stage bookkeeping and atomic writes.
+
+Nothing in an existing folder is overwritten by a new run; a resumed run only adds
+what its unfinished stages produce.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+MANIFEST = "manifest.json"
+
+
+class UsageError(ValueError):
+    """A bad command line or a run folder that cannot be used (exit status 2)."""
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def git_revision() -> str:
+    """The git commit of the source tree, or 'unknown'."""
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, check=True,
+                             capture_output=True, text=True, timeout=10)
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and of the libraries the results depend on."""
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for dist in ("jax", "jaxlib", "flax", "optax", "orbax-checkpoint", "glider-jax"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "absent"
+    return out
+
+
+class RunDir:
+    """A run folder and its manifest (config, versions, seeds, stage times)."""
+
+    def __init__(self, path: Path, manifest: dict[str, Any]):
+        self.path = path
+        self.manifest = manifest
+
+    @classmethod
+    def create(cls, path: Path, command: str, spec: dict[str, Any]) -> RunDir:
+        if path.exists():
+            raise UsageError(f"output folder {path} already exists; choose a new "
+                             "--out, or continue it with --resume")
+        path.mkdir(parents=True)
+        manifest = {
+            "command": command, "spec": spec, "versions": versions(),
+            "git_revision": git_revision(), "created": time.time(),
+            "stages_done": [], "stage_seconds": {}, "devices": None,
+        }
+        run = cls(path, manifest)
+        run.save()
+        return run
+
+    @staticmethod
+    def _read(path: Path) -> dict[str, Any]:
+        file = path / MANIFEST
+        if not file.is_file():
+            raise UsageError(f"{path} is not a run folder (no {MANIFEST}); "
+                             "allowed: a folder made by an earlier run")
+        return json.loads(file.read_text())
+
+    @classmethod
+    def preset_of(cls, path: Path) -> str | None:
+        """The preset an existing run folder was made with."""
+        return cls._read(path).get("spec", {}).get("preset")
+
+    @classmethod
+    def open(cls, path: Path, command: str, spec: dict[str, Any]) -> RunDir:
+        manifest = cls._read(path)
+        same_spec = manifest.get("spec") == json.loads(json.dumps(spec))
+        if manifest.get("command") != command or not same_spec:
+            raise UsageError(
+                f"{path} was made by '{manifest.get('command')}' with preset "
+                f"{manifest.get('spec', {}).get('preset')!r}; resume it with the "
+                "same command and preset")
+        return cls(path, manifest)
+
+    def save(self) -> None:
+        atomic_write_text(self.path / MANIFEST,
+                          json.dumps(self.manifest, indent=1, sort_keys=True))
+
+    def done(self, stage: str) -> bool:
+        return stage in self.manifest["stages_done"]
+
+    def finish(self, stage: str, seconds: float) -> None:
+        """Record a finished stage and the wall time it took (s)."""
+        times = self.manifest["stage_seconds"]
+        times[stage] = times.get(stage, 0.0) + seconds
+        if stage not in self.manifest["stages_done"]:
+            self.manifest["stages_done"].append(stage)
+        self.save()
+
+    def add_time(self, stage: str, seconds: float) -> None:
+        times = self.manifest["stage_seconds"]
+        times[stage] = times.get(stage, 0.0) + seconds
+        self.save()

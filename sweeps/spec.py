@@ -1,0 +1,99 @@
+"""What the paper's study trains and flies (STUDY.md S0-S4), and its presets."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from glider_jax import CUE_NAMES
+
+_R = 50.0 * math.sqrt(2.0)
+#: The eight evaluation starts (STUDY.md, Fig. 6), m (north, east); heading +x.
+EVAL_STARTS: tuple[tuple[float, float], ...] = (
+    (-50.0, -50.0), (0.0, -_R), (50.0, -50.0), (_R, 0.0),
+    (50.0, 50.0), (0.0, _R), (-50.0, 50.0), (-_R, 0.0),
+)
+#: The S0 training start and the three S4 training starts (Fig. 15), m.
+S0_TRAIN_START = (-50.0, -50.0)
+S4_TRAIN_STARTS: tuple[tuple[float, float], ...] = (
+    (-50.0, -50.0), (50.0, -50.0), (50.0, 50.0),
+)
+#: The nine cue combinations retrained in S4 (paper section 3.3.2).
+S4_COMBOS: tuple[tuple[str, ...], ...] = (
+    ("tau",), ("a_w",), ("tau", "p"), ("tau", "theta"), ("tau", "V_w"),
+    ("tau", "a_w"), ("a_w", "V_a"), ("a_w", "q"), ("a_w", "roll"),
+)
+#: The five candidate fixed values of a held cue (paper section 3.1).
+FIXED_CHOICES: tuple[str, ...] = ("max", "min", "median", "mean", "zero")
+ALL_CUES: tuple[str, ...] = CUE_NAMES
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """One agent to train: its group, live cues, training start and seed."""
+
+    group: str  # "S0" or "S4"
+    cues: tuple[str, ...]
+    train_start: tuple[float, float]
+    seed: int
+
+    @property
+    def cues_label(self) -> str:
+        return "all" if self.cues == ALL_CUES else "+".join(self.cues)
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A preset of the study: how long and how many agents to train.
+
+    total_steps: environment steps (1 s each) per agent; chunk_steps: steps per
+    compiled chunk (a checkpoint and a progress update after each); hidden: the
+    actor and critic MLP widths; seed: the root of every random choice.
+    """
+
+    preset: str
+    total_steps: int
+    chunk_steps: int
+    s0_seeds: int
+    s4_seeds: int
+    hidden: tuple[int, ...] = (64, 64)
+    log_interval: int = 1000
+    seed: int = 0
+    s4_combos: tuple[tuple[str, ...], ...] = S4_COMBOS
+    s4_train_starts: tuple[tuple[float, float], ...] = S4_TRAIN_STARTS
+
+    def agents(self) -> list[AgentSpec]:
+        """S0's seeds first, then S4's combos x training starts x seeds."""
+        table = [AgentSpec("S0", ALL_CUES, S0_TRAIN_START, s)
+                 for s in range(self.s0_seeds)]
+        for combo in self.s4_combos:
+            for start in self.s4_train_starts:
+                table += [AgentSpec("S4", combo, start, s)
+                          for s in range(self.s4_seeds)]
+        return table
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+PRESETS: dict[str, StudySpec] = {
+    # The paper's scale: 3 S0 seeds + 9 combos x 3 starts x 3 seeds = 84 agents.
+    "paper": StudySpec("paper", total_steps=60_000, chunk_steps=5_000, s0_seeds=3,
+                       s4_seeds=3),
+    # A first look in a few minutes: the same 84 agents, much shorter training.
+    "quick": StudySpec("quick", total_steps=6_000, chunk_steps=2_000, s0_seeds=3,
+                       s4_seeds=3, log_interval=500),
+    # For the end-to-end tests: a handful of agents, a few chunks.
+    "tiny": StudySpec("tiny", total_steps=600, chunk_steps=200, s0_seeds=2,
+                      s4_seeds=1, hidden=(16, 16), log_interval=100,
+                      s4_combos=(("tau",), ("tau", "V_w")),
+                      s4_train_starts=((-50.0, -50.0),)),
+}
+
+
+def preset(name: str) -> StudySpec:
+    """The named preset; ValueError listing the allowed names otherwise."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}")
+    return PRESETS[name]

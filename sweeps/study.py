@@ -1,0 +1,124 @@
+"""The paper's study end to end: train (S0 + S4), fly (S0-S4), plot, report.
+
+Stages, each recorded in the manifest when finished, so a resumed run redoes none:
+train (chunked, checkpointed), evaluate, figures, report.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from sweeps import aggregate, figures, report
+from sweeps.evaluation import RolloutBatch, cue_candidates, fly, rows
+from sweeps.masking import masking_flights, own_cue_flights
+from sweeps.policy_store import load_policies, save_policies
+from sweeps.results import write_csv, write_json, write_npz
+from sweeps.rundir import RunDir
+from sweeps.spec import EVAL_STARTS, StudySpec
+from sweeps.training import BatchTrainer, train_all
+
+AGENTS = "agents"
+TRAJECTORY_KEYS = ("pos_ned", "airspeed", "euler", "setpoints", "altitude")
+
+
+def _train_stage(run: RunDir, trainer: BatchTrainer, on_chunk) -> None:
+    t0 = time.perf_counter()
+    state, first = train_all(trainer, run.path, on_chunk=on_chunk)
+    if not (run.path / AGENTS / "agents.json").is_file():
+        save_policies(run.path / AGENTS, state, trainer.spec, trainer.table,
+                      trainer.config)
+    if first is not None:
+        run.add_time("train_first_chunk_incl_compile", first)
+    run.finish("train", time.perf_counter() - t0)
+
+
+def _merge(*batches: RolloutBatch) -> RolloutBatch:
+    out = RolloutBatch()
+    for b in batches:
+        out.agent_index += b.agent_index
+        out.params += b.params
+        out.labels += b.labels
+    return out
+
+
+def _trajectories(flown: dict, select: np.ndarray) -> dict[str, np.ndarray]:
+    info = flown["trajectory"]["info"]
+    out = {k: info[k][select] for k in TRAJECTORY_KEYS}
+    out["valid"] = flown["trajectory"]["valid"][select]
+    out["obs"] = flown["trajectory"]["obs"][select]
+    return out
+
+
+def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
+    t0 = time.perf_counter()
+    policy, table, _ = load_policies(run.path / AGENTS)
+    key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 10_000)
+    s0 = [i for i, a in enumerate(table) if a.group == "S0"]
+    s4 = [i for i, a in enumerate(table) if a.group == "S4"]
+    own = _merge(own_cue_flights(table, s0, "S0"), own_cue_flights(table, s4, "S4"))
+    flown_own = fly(policy, own, key)
+    own_rows = rows(own, flown_own, table)
+    best = aggregate.best_s0_agent(own_rows)
+    ref = np.array([r["agent"] == best and r["stage"] == "S0" for r in own_rows])
+    traj = _trajectories(flown_own, ref)
+    candidates = np.stack([cue_candidates(traj["obs"][s], traj["valid"][s])
+                           for s in range(len(EVAL_STARTS))])
+    masked = masking_flights(best, candidates)
+    flown_masked = fly(policy, masked, jax.random.fold_in(key, 1))
+    all_rows = own_rows + rows(masked, flown_masked, table)
+    write_csv(run.path / "results.csv", all_rows, overwrite=True)
+    s4_traj = _trajectories(flown_own, np.array([r["stage"] == "S4"
+                                                 for r in own_rows]))
+    write_npz(run.path / "trajectories.npz", candidates=candidates,
+              **{f"reference_{k}": v for k, v in traj.items()},
+              **{f"s4_{k}": v for k, v in s4_traj.items()},
+              s4_agent=np.array([r["agent"] for r in own_rows
+                                 if r["stage"] == "S4"]))
+    write_json(run.path / "results.json",
+               {"rows": all_rows, "best_s0_agent": best,
+                "summary": summaries(all_rows)})
+    run.finish("evaluate", time.perf_counter() - t0)
+
+
+def summaries(all_rows: list[dict]) -> dict:
+    """Every aggregate the figures and the report use (JSON-ready)."""
+    best = aggregate.best_s0_agent(all_rows)
+    baseline = np.full(len(EVAL_STARTS), np.nan)
+    for r in all_rows:
+        if r["stage"] == "S0" and r["agent"] == best:
+            baseline[r["eval_start"]] = r["R"]
+    pairs = aggregate.s3_pairs_table(all_rows)
+    groups = aggregate.s4_groups(all_rows)
+    return {
+        "baseline_all_live": baseline,
+        "s1_missing": aggregate.s1_missing(all_rows, baseline),
+        "s2_single": aggregate.s2_single(all_rows),
+        "s3_pairs": pairs,
+        "table5": aggregate.table5(pairs, baseline),
+        "s4_groups": {f"{k[0]}@{k[1][0]:g},{k[1][1]:g}": v
+                      for k, v in groups.items()},
+    }
+
+
+def run_paper(run: RunDir, spec: StudySpec, on_chunk=None) -> None:
+    """Run (or continue) every stage of the study in ``run``'s folder."""
+    import jax as _jax
+
+    run.manifest["devices"] = [str(d) for d in _jax.devices()]
+    run.save()
+    if not run.done("train"):
+        _train_stage(run, BatchTrainer(spec), on_chunk)
+    if not run.done("evaluate"):
+        _evaluate_stage(run, spec)
+    if not run.done("figures"):
+        t0 = time.perf_counter()
+        figures.make_all(Path(run.path))
+        run.finish("figures", time.perf_counter() - t0)
+    if not run.done("report"):
+        t0 = time.perf_counter()
+        report.write_report(Path(run.path))
+        run.finish("report", time.perf_counter() - t0)

@@ -1,0 +1,158 @@
+"""Train every agent of the study in one compiled, sharded batch, in chunks.
+
+After each chunk the whole batch is checkpointed (orbax, through agents.
+save_checkpoint) into ``checkpoints/chunk_NNNN`` by a write to a temporary folder
+and a rename, so a folder with that name is always complete; a resumed run
+restores the newest one and continues bit-identically.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import agents
+from glider_jax import SoaringEnv, cue_mask_from_names, make_env_params
+from sweeps.distributed import agent_mesh, agent_sharding, shard_agents
+from sweeps.progress import Progress
+from sweeps.spec import AgentSpec, StudySpec
+
+CHECKPOINTS = "checkpoints"
+
+
+def td3_config(spec: StudySpec) -> agents.TD3Config:
+    """The study's TD3 configuration (defaults of agents.TD3Config otherwise)."""
+    return agents.TD3Config(total_steps=spec.total_steps,
+                            actor_hidden=spec.hidden, critic_hidden=spec.hidden,
+                            log_interval=spec.log_interval)
+
+
+def agent_env_params(agent: AgentSpec):
+    """EnvParams of one agent: its cues live, the others at 0, its start."""
+    return make_env_params(start_x=agent.train_start[0],
+                           start_y=agent.train_start[1],
+                           cue_mask=cue_mask_from_names(agent.cues))
+
+
+def stack(trees):
+    """Stack a list of equal pytrees along a new leading axis."""
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)
+
+
+def agent_keys(spec: StudySpec, n: int) -> jax.Array:
+    """One key per agent: fold_in(PRNGKey(spec.seed), agent index)."""
+    root = jax.random.PRNGKey(spec.seed)
+    return jax.vmap(lambda i: jax.random.fold_in(root, i))(jnp.arange(n))
+
+
+class BatchTrainer:
+    """Compiled init and chunk functions over the agents' batch axis."""
+
+    def __init__(self, spec: StudySpec, env=None):
+        self.spec, self.env = spec, env or SoaringEnv()
+        self.config = td3_config(spec)
+        self.table = spec.agents()
+        self.params = stack([agent_env_params(a) for a in self.table])
+        # Validate config against the env before anything compiles.
+        agents.validate_config(self.config, self.env, self.env.default_params)
+        self.mesh = agent_mesh(len(self.table))
+        self.sharding = agent_sharding(self.mesh)
+        self.params = shard_agents(self.params, self.sharding)
+        cfg, env, chunk = self.config, self.env, spec.chunk_steps
+
+        def init_one(key, p):
+            return agents.make_train_chunks(cfg, env, p, chunk)[0](key)
+
+        def chunk_one(state, p):
+            return agents.make_train_chunks(cfg, env, p, chunk)[1](state)
+
+        self._init = jax.jit(jax.vmap(init_one), out_shardings=self.sharding)
+        self._chunk = jax.jit(jax.vmap(chunk_one), out_shardings=self.sharding)
+        self.n_chunks = spec.total_steps // chunk
+
+    def init(self):
+        keys = shard_agents(agent_keys(self.spec, len(self.table)), self.sharding)
+        return self._init(keys, self.params)
+
+    def chunk(self, state):
+        return self._chunk(state, self.params)
+
+    def restore(self, path: Path):
+        return agents.restore_checkpoint(path, self.config, self.env,
+                                         self.env.default_params,
+                                         sharding=self.sharding)
+
+
+def _complete_chunks(folder: Path) -> list[int]:
+    if not folder.is_dir():
+        return []
+    done = []
+    for entry in folder.iterdir():
+        if entry.name.startswith("chunk_") and entry.name[6:].isdigit():
+            try:
+                agents.read_meta(entry)
+                done.append(int(entry.name[6:]))
+            except (agents.CheckpointError, FileNotFoundError):
+                continue
+    return sorted(done)
+
+
+def _save(folder: Path, k: int, state, config, keep: int = 2) -> None:
+    folder.mkdir(exist_ok=True)
+    tmp = folder / f".chunk_{k:04d}.tmp-{os.getpid()}"
+    agents.save_checkpoint(tmp, state, config, extra={"chunk": k})
+    os.replace(tmp, folder / f"chunk_{k:04d}")
+    for old in _complete_chunks(folder)[:-keep]:
+        shutil.rmtree(folder / f"chunk_{old:04d}")
+
+
+def _save_metrics(run_path: Path, k: int, metrics) -> None:
+    out = run_path / "train_metrics"
+    out.mkdir(exist_ok=True)
+    arrays = {name: np.asarray(v) for name, v in metrics.items()}
+    tmp = out / f".chunk_{k:04d}.tmp-{os.getpid()}.npz"
+    np.savez(tmp, **arrays)
+    os.replace(tmp, out / f"chunk_{k:04d}.npz")
+
+
+def load_metrics(run_path: Path) -> dict[str, np.ndarray]:
+    """Training metrics of all chunks, concatenated: (agents, blocks) each."""
+    files = sorted((run_path / "train_metrics").glob("chunk_*.npz"))
+    parts = [dict(np.load(f)) for f in files]
+    return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[0]}
+
+
+def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None):
+    """Train (or continue training) the whole batch; returns the final state.
+
+    ``on_chunk(k)`` is called after chunk k is saved (the tests use it to stop
+    a run between chunks). Returns (state, seconds of the first, compiling chunk).
+    """
+    folder = run_path / CHECKPOINTS
+    for stale in folder.glob(".chunk_*") if folder.is_dir() else ():
+        shutil.rmtree(stale, ignore_errors=True)
+    done = _complete_chunks(folder)
+    start = done[-1] + 1 if done else 0
+    state = (trainer.restore(folder / f"chunk_{done[-1]:04d}") if done
+             else trainer.init())
+    bar = Progress(trainer.n_chunks, "train")
+    bar.update(start, f"agents {len(trainer.table)}")
+    first_seconds = None
+    for k in range(start, trainer.n_chunks):
+        t0 = time.perf_counter()
+        state, metrics = trainer.chunk(state)
+        jax.block_until_ready(state)
+        first_seconds = first_seconds or time.perf_counter() - t0
+        _save_metrics(run_path, k, metrics)
+        _save(folder, k, state, trainer.config)
+        ret = np.nanmean(np.asarray(metrics["mean_return"])[:, -1])
+        bar.update(k + 1, f"mean R {ret:7.0f} J/kg")
+        if on_chunk is not None:
+            on_chunk(k)
+    return state, first_seconds
