@@ -57,8 +57,8 @@ def table5(pairs: dict[str, np.ndarray], baseline: np.ndarray) -> dict:
     for label, r in pairs.items():
         if "tau" in label.split("+"):
             other = [c for c in label.split("+") if c != "tau"][0]
-            out[f"tau+{other}"] = (float(np.mean(r)), float(np.max(r)))
-    out["all"] = (float(np.mean(baseline)), float(np.max(baseline)))
+            out[f"tau+{other}"] = (float(np.nanmean(r)), float(np.nanmax(r)))
+    out["all"] = (float(np.nanmean(baseline)), float(np.nanmax(baseline)))
     return out
 
 
@@ -79,11 +79,13 @@ def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
     out = {}
     for key, members in groups.items():
         start_index = _start_index(key[1])
-        score = [m["R"][start_index] if start_index is not None else
-                 np.mean(m["R"]) for m in members]
+        score = [m["R"][start_index] if start_index is not None else np.nan
+                 for m in members]
+        score = [np.nanmean(m["R"]) if np.isnan(x) else x
+                 for x, m in zip(score, members, strict=True)]
         best = members[int(np.argmax(score))]
-        means = np.array([np.mean(m["R"]) for m in members])
-        out[key] = {"best_mean": float(np.mean(best["R"])), "best_R": best["R"],
+        means = np.array([np.nanmean(m["R"]) for m in members])
+        out[key] = {"best_mean": float(np.nanmean(best["R"])), "best_R": best["R"],
                     "seed_means": means, "best_agent": best["row"]["agent"]}
     return out
 

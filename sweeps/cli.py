@@ -38,9 +38,13 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("evaluate", help="batch-evaluate saved agents")
     ev.add_argument("checkpoint", type=Path, help="a run folder or its agents/")
     ev.add_argument("--starts", default="eight",
-                    help="'eight' (STUDY.md) or 'x,y;x,y;...' in m (north, east)")
+                    help="'eight' (STUDY.md) or 'x,y;x,y;...' in m (north, east); "
+                         "write --starts=-50,-50;... when the first is negative")
     ev.add_argument("--updraft", default="w0=8,x_c=0,y_c=0,spread=2500",
                     help="Gaussian updraft as 'w0=..,x_c=..,y_c=..,spread=..'")
+    ev.add_argument("--cues", default="own",
+                    help="'own' (each agent's training cues) or names joined by '+'"
+                         " (the others show 0), e.g. 'tau+V_w'")
     ev.add_argument("--out", type=Path, required=True, help="CSV to write (new)")
     opt = sub.add_parser("optimum", help="B2: the optimum per evaluation start")
     opt.add_argument("--out", type=Path, required=True, help="folder for optimum.csv")

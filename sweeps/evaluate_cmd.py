@@ -6,7 +6,7 @@ from pathlib import Path
 
 import jax
 
-from glider_jax import GaussianUpdraft
+from glider_jax import CUE_NAMES, GaussianUpdraft
 from sweeps.evaluation import RolloutBatch, fly, rows
 from sweeps.masking import eval_params
 from sweeps.policy_store import load_policies
@@ -50,6 +50,18 @@ def parse_updraft(text: str) -> GaussianUpdraft:
         raise UsageError(str(err)) from err
 
 
+def parse_cues(text: str) -> tuple[str, ...] | None:
+    """'own' -> None (each agent's own cues), else validated cue names."""
+    if text == "own":
+        return None
+    names = tuple(n.strip() for n in text.split("+") if n.strip())
+    for name in names:
+        if name not in CUE_NAMES:
+            raise UsageError(f"--cues: cue {name!r} is unknown; allowed: 'own' or "
+                             f"names joined by '+' from {', '.join(CUE_NAMES)}")
+    return names
+
+
 def _folder(path: Path) -> Path:
     return path / "agents" if (path / "agents").is_dir() else path
 
@@ -57,14 +69,16 @@ def _folder(path: Path) -> Path:
 def cmd_evaluate(args) -> None:
     starts = parse_starts(args.starts)
     updraft = parse_updraft(args.updraft)
+    cues = parse_cues(args.cues)
     if args.out.exists():
         raise UsageError(f"output {args.out} already exists; choose a new --out")
     policy, table, spec = load_policies(_folder(args.checkpoint))
     batch = RolloutBatch()
     for a, agent in enumerate(table):
         for s, start in enumerate(starts):
-            p = eval_params(start, agent.cues).replace(updraft=updraft)
-            batch.add(a, p, stage="evaluate", cues_live=agent.cues_label,
+            live = agent.cues if cues is None else cues
+            p = eval_params(start, live).replace(updraft=updraft)
+            batch.add(a, p, stage="evaluate", cues_live="+".join(live),
                       held_cue="", fixed_choice="live", eval_start=s,
                       eval_start_x=start[0], eval_start_y=start[1])
     flown = fly(policy, batch, jax.random.PRNGKey(spec.seed))

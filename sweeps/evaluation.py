@@ -6,6 +6,7 @@ Every rollout of a stage flies in one vmapped call of agents.evaluate_batch.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import jax
@@ -13,8 +14,14 @@ import jax.numpy as jnp
 import numpy as np
 
 import agents
+from agents.evaluate import rollout_one
 from glider_jax import CUE_NAMES, SoaringEnv
+from sweeps.distributed import agent_mesh, agent_sharding, shard_agents
+from sweeps.progress import Progress
 from sweeps.spec import AgentSpec
+
+#: Rollouts per compiled evaluation call.
+BLOCK = 256
 
 
 @dataclass
@@ -38,20 +45,53 @@ def _stack(trees):
     return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)
 
 
+@functools.lru_cache(maxsize=8)
+def _flyer(env, episode_steps: int):
+    """One compiled function flying a block of (policy, params, key) rollouts."""
+
+    def one(pol, params, key):
+        return rollout_one(pol, env, params, key, episode_steps, True)
+
+    return jax.jit(jax.vmap(one))
+
+
+def _pad(tree, n: int):
+    """Repeat the first entry so that the leading axis has length n."""
+    def pad(x):
+        extra = n - x.shape[0]
+        return jnp.concatenate([x, jnp.repeat(x[:1], extra, axis=0)]) if extra else x
+
+    return jax.tree.map(pad, tree)
+
+
 def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
-        episode_steps: int = 100) -> dict[str, np.ndarray]:
+        episode_steps: int = 100, block: int = BLOCK, label: str = "evaluate"
+        ) -> dict[str, np.ndarray]:
     """Fly a RolloutBatch; returns R (n,) and per-step trajectories (n, T, ...).
 
-    ``policy`` is an agents.Policy (or TrainState) batched over agents.
+    ``policy`` is an agents.Policy (or TrainState) batched over agents. The
+    rollouts fly in blocks of ``block`` through one compiled function, with a
+    progress bar; the result is the same as agents.evaluate_batch's.
     """
     env = env or SoaringEnv()
-    idx = jnp.asarray(batch.agent_index)
-    pol = jax.tree.map(lambda x: x[idx], agents.policy_of(policy))
-    params = _stack(batch.params)
-    out = agents.evaluate_batch(pol, env, params, key, episodes=1,
-                                max_steps=episode_steps, trajectories=True)
-    traj = jax.tree.map(lambda x: np.asarray(x[:, 0]), out["trajectory"])
-    return {"R": np.asarray(out["returns"][:, 0]), "trajectory": traj}
+    flyer = _flyer(env, episode_steps)
+    sharding = agent_sharding(agent_mesh(block))
+    pol_all = agents.policy_of(policy)
+    n = len(batch)
+    keys = jax.random.split(key, n)
+    bar = Progress(-(-n // block), label)
+    parts = []
+    for b, lo in enumerate(range(0, n, block)):
+        hi = min(lo + block, n)
+        idx = jnp.asarray(batch.agent_index[lo:hi])
+        chunk = (jax.tree.map(lambda x, i=idx: x[i], pol_all),
+                 _stack(batch.params[lo:hi]), keys[lo:hi])
+        ret, traj = flyer(*shard_agents(_pad(chunk, block), sharding))
+        parts.append(jax.tree.map(lambda x, m=hi - lo: np.asarray(x[:m]),
+                                  (ret, traj)))
+        bar.update(b + 1, f"{hi}/{n} rollouts")
+    ret, traj = jax.tree.map(lambda *xs: np.concatenate(xs), *parts)
+    return {"R": ret, "trajectory": traj}
 
 
 def rows(batch: RolloutBatch, flown: dict, table: list[AgentSpec]) -> list[dict]:

@@ -29,10 +29,16 @@ def _valid(traj, key, i):
     return traj[key][i][traj[f"{prefix}_valid"][i].astype(bool)]
 
 
+def _ref(traj, start: int) -> int:
+    """Row of the reference flights that flew evaluation start ``start``."""
+    return int(np.flatnonzero(traj["reference_start"] == start)[0])
+
+
 def fig07_reference(traj, folder: Path) -> None:
     """Side and top view of the all-cue agent from (-50, -50), by airspeed."""
-    pos, v = _valid(traj, "reference_pos_ned", 0), _valid(traj, "reference_airspeed",
-                                                         0)
+    i = _ref(traj, 0)
+    pos, v = _valid(traj, "reference_pos_ned", i), _valid(traj, "reference_airspeed",
+                                                         i)
     fig, (side, top) = plt.subplots(1, 2, figsize=(11, 4.5))
     sc = side.scatter(pos[:, 0], -pos[:, 2], c=v, s=8, cmap="viridis")
     side.set(xlabel="x north (m)", ylabel="altitude (m)", title="(a) side view")
@@ -78,7 +84,7 @@ def fig14_attitude(traj, folder: Path) -> None:
     """Pitch and roll over time from (-50, -50) and (50, 50)."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for ax, s in zip(axes, (0, 4), strict=True):
-        e = np.degrees(_valid(traj, "reference_euler", s))
+        e = np.degrees(_valid(traj, "reference_euler", _ref(traj, s)))
         t = np.arange(1, len(e) + 1)
         ax.plot(t, e[:, 1], label="pitch theta")
         ax.plot(t, e[:, 0], label="roll")

@@ -10,6 +10,7 @@ from sweeps.spec import ALL_CUES, EVAL_STARTS, FIXED_CHOICES, AgentSpec
 
 #: S3's pairs: tau + X and a_w + X for every other cue X (tau + a_w once).
 PAIR_ANCHORS = ("tau", "a_w")
+ALL_STARTS = tuple(range(len(EVAL_STARTS)))
 
 
 def eval_params(start, live: tuple[str, ...], fixed: np.ndarray | None = None):
@@ -24,11 +25,14 @@ def _label(live: tuple[str, ...]) -> str:
     return "all" if tuple(live) == ALL_CUES else "+".join(live)
 
 
-def own_cue_flights(table: list[AgentSpec], indices, stage: str) -> RolloutBatch:
-    """Each listed agent from the eight starts, with the cues it was trained on."""
+def own_cue_flights(table: list[AgentSpec], indices, stage: str,
+                    starts=ALL_STARTS) -> RolloutBatch:
+    """Each listed agent from the evaluation starts (indices into EVAL_STARTS),
+    with the cues it was trained on."""
     batch = RolloutBatch()
     for a in indices:
-        for s, start in enumerate(EVAL_STARTS):
+        for s in starts:
+            start = EVAL_STARTS[s]
             batch.add(a, eval_params(start, table[a].cues), stage=stage,
                       cues_live=_label(table[a].cues), held_cue="",
                       fixed_choice="live", eval_start=s,
@@ -57,13 +61,15 @@ def s3_pairs() -> list[tuple[str, str]]:
     return pairs
 
 
-def masking_flights(agent: int, candidates: np.ndarray) -> RolloutBatch:
+def masking_flights(agent: int, candidates: np.ndarray,
+                    starts=ALL_STARTS) -> RolloutBatch:
     """S1 (one cue held), S2 (one cue live, incl. all held), S3 (pairs live).
 
-    candidates (8 starts, 12 cues, 5 choices) in observation units.
+    candidates (8 starts, 12 cues, 5 choices) in observation units; only the
+    listed starts (indices into EVAL_STARTS) are flown.
     """
     batch = RolloutBatch()
-    for s in range(len(EVAL_STARTS)):
+    for s in starts:
         for k in range(len(FIXED_CHOICES)):
             for cue in CUE_NAMES:
                 live = tuple(n for n in CUE_NAMES if n != cue)

@@ -31,7 +31,7 @@ def _s4_by_combo(summary: dict) -> dict[str, float]:
     by: dict[str, list[float]] = {}
     for key, g in summary["s4_groups"].items():
         by.setdefault(key.split("@")[0], []).append(g["best_mean"])
-    return {k: float(np.mean(v)) for k, v in by.items()}
+    return {k: float(np.nanmean(v)) for k, v in by.items()}
 
 
 def _verdicts(summary: dict) -> list[str]:

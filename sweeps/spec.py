@@ -62,6 +62,9 @@ class StudySpec:
     seed: int = 0
     s4_combos: tuple[tuple[str, ...], ...] = S4_COMBOS
     s4_train_starts: tuple[tuple[float, float], ...] = S4_TRAIN_STARTS
+    #: Indices into EVAL_STARTS that are flown (all eight unless a test preset
+    #: trims them; 0 and 4 are needed by Fig. 14).
+    eval_starts: tuple[int, ...] = tuple(range(len(EVAL_STARTS)))
 
     def agents(self) -> list[AgentSpec]:
         """S0's seeds first, then S4's combos x training starts x seeds."""
@@ -88,7 +91,7 @@ PRESETS: dict[str, StudySpec] = {
     "tiny": StudySpec("tiny", total_steps=600, chunk_steps=200, s0_seeds=2,
                       s4_seeds=1, hidden=(16, 16), log_interval=100,
                       s4_combos=(("tau",), ("tau", "V_w")),
-                      s4_train_starts=((-50.0, -50.0),)),
+                      s4_train_starts=((-50.0, -50.0),), eval_starts=(0, 4)),
 }
 
 

@@ -59,21 +59,25 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 10_000)
     s0 = [i for i, a in enumerate(table) if a.group == "S0"]
     s4 = [i for i, a in enumerate(table) if a.group == "S4"]
-    own = _merge(own_cue_flights(table, s0, "S0"), own_cue_flights(table, s4, "S4"))
-    flown_own = fly(policy, own, key)
+    starts = spec.eval_starts
+    own = _merge(own_cue_flights(table, s0, "S0", starts),
+                 own_cue_flights(table, s4, "S4", starts))
+    flown_own = fly(policy, own, key, label="S0+S4")
     own_rows = rows(own, flown_own, table)
     best = aggregate.best_s0_agent(own_rows)
     ref = np.array([r["agent"] == best and r["stage"] == "S0" for r in own_rows])
-    traj = _trajectories(flown_own, ref)
-    candidates = np.stack([cue_candidates(traj["obs"][s], traj["valid"][s])
-                           for s in range(len(EVAL_STARTS))])
-    masked = masking_flights(best, candidates)
-    flown_masked = fly(policy, masked, jax.random.fold_in(key, 1))
+    traj = _trajectories(flown_own, ref)  # one flight per listed start, in order
+    candidates = np.zeros((len(EVAL_STARTS), traj["obs"].shape[-1], 5))
+    for i, s in enumerate(starts):
+        candidates[s] = cue_candidates(traj["obs"][i], traj["valid"][i])
+    masked = masking_flights(best, candidates, starts)
+    flown_masked = fly(policy, masked, jax.random.fold_in(key, 1), label="S1-S3")
     all_rows = own_rows + rows(masked, flown_masked, table)
     write_csv(run.path / "results.csv", all_rows, overwrite=True)
     s4_traj = _trajectories(flown_own, np.array([r["stage"] == "S4"
                                                  for r in own_rows]))
     write_npz(run.path / "trajectories.npz", candidates=candidates,
+              reference_start=np.asarray(starts),
               **{f"reference_{k}": v for k, v in traj.items()},
               **{f"s4_{k}": v for k, v in s4_traj.items()},
               s4_agent=np.array([r["agent"] for r in own_rows

@@ -1,0 +1,141 @@
+"""End-to-end checks of glider-sweep on the tiny preset (a few agents and chunks)."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+import agents
+from glider_jax import SoaringEnv
+from sweeps.cli import main
+from sweeps.masking import eval_params
+from sweeps.policy_store import load_policies
+from sweeps.results import read_csv
+from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, preset
+
+FIGURES = ("fig07_reference_flight", "fig08_missing_cue", "fig10_single_cue",
+           "fig12_tau_pairs", "fig13_aw_pairs", "fig14_attitude", "fig16_retrained",
+           "fig17_trajectories", "training_curves")
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "run"
+    assert main(["paper", "--preset", "tiny", "--out", str(out)]) == 0
+    return out
+
+
+def test_every_output_exists_and_parses(tiny_run):
+    manifest = json.loads((tiny_run / "manifest.json").read_text())
+    assert manifest["stages_done"] == ["train", "evaluate", "figures", "report"]
+    for key in ("versions", "git_revision", "spec", "stage_seconds"):
+        assert manifest[key]
+    rows = read_csv(tiny_run / "results.csv")
+    spec = preset("tiny")
+    n_agents = len(spec.agents())
+    n_starts, n_k = len(spec.eval_starts), len(FIXED_CHOICES)
+    expected = n_agents * n_starts + n_starts * n_k * (12 + 13 + 21)
+    assert len(rows) == expected
+    assert all(np.isfinite(r["R"]) for r in rows)
+    summary = json.loads((tiny_run / "results.json").read_text())["summary"]
+    assert set(summary["table5"]) >= {"tau+V_w", "tau+a_w", "all"}
+    traj = np.load(tiny_run / "trajectories.npz")
+    assert traj["candidates"].shape == (len(EVAL_STARTS), 12, n_k)
+    for name in FIGURES:
+        png = (tiny_run / "figures" / f"{name}.png").read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+    report = (tiny_run / "report.md").read_text()
+    assert "| tau+V_w |" in report and "paper" in report
+
+
+def test_candidates_are_statistics_of_the_reference_flight(tiny_run):
+    traj = np.load(tiny_run / "trajectories.npz")
+    for i, s in enumerate(traj["reference_start"]):
+        obs = traj["reference_obs"][i][traj["reference_valid"][i].astype(bool)]
+        cand = traj["candidates"][s]
+        np.testing.assert_allclose(cand[:, 0], obs.max(0))
+        np.testing.assert_allclose(cand[:, 1], obs.min(0))
+        np.testing.assert_allclose(cand[:, 3], obs.mean(0), rtol=1e-6)
+        assert np.all(cand[:, 4] == 0.0)
+
+
+def test_csv_returns_equal_agents_evaluate(tiny_run):
+    """R in the CSV equals agents.evaluate for the saved agents and the same
+    starts, cue masks and fixed values (held cues from the candidates)."""
+    policy, table, _ = load_policies(tiny_run / "agents")
+    rows = read_csv(tiny_run / "results.csv")
+    cand = np.load(tiny_run / "trajectories.npz")["candidates"]
+    picked = [r for r in rows if r["stage"] in ("S0", "S4")][:6]
+    picked += [r for r in rows if r["stage"] in ("S1", "S2", "S3")][::60]
+    env = SoaringEnv()
+    for r in picked:
+        start = EVAL_STARTS[r["eval_start"]]
+        if r["fixed_choice"] == "live":
+            live, fixed = table[r["agent"]].cues, None
+        else:
+            live = () if r["cues_live"] == "none" else tuple(r["cues_live"].split("+"))
+            fixed = cand[r["eval_start"], :, FIXED_CHOICES.index(r["fixed_choice"])]
+        one = jax.tree.map(lambda x, a=r["agent"]: x[a], policy)
+        got = agents.evaluate(one, env, eval_params(start, live, fixed),
+                              jax.random.PRNGKey(1), episodes=1)
+        # float32: g h ~ 1e3 J/kg carries ~1e-4 J/kg rounding per step, and
+        # batched and single rollouts round differently over 100 steps.
+        np.testing.assert_allclose(float(got[0]), r["R"], rtol=1e-5, atol=0.02)
+
+
+def test_evaluate_command_writes_the_same_tidy_csv(tiny_run, tmp_path):
+    out = tmp_path / "eval.csv"
+    assert main(["evaluate", str(tiny_run), "--starts=-50,-50;50,50",
+                 "--out", str(out)]) == 0
+    rows = read_csv(out)
+    assert len(rows) == 2 * len(preset("tiny").agents())
+    own = {(r["agent"], r["eval_start"]): r["R"]
+           for r in read_csv(tiny_run / "results.csv") if r["stage"] in ("S0", "S4")}
+    for r in rows:  # (-50,-50) and (50,50) are evaluation starts 0 and 4
+        assert r["R"] == pytest.approx(own[(r["agent"], 4 * r["eval_start"])],
+                                       rel=1e-5, abs=0.02)
+
+
+def _listing(path):
+    return sorted((p.relative_to(path), p.stat().st_mtime_ns)
+                  for p in path.rglob("*"))
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["paper", "--preset", "huge"], "unknown preset 'huge'"),
+    (["evaluate", "RUN", "--starts", "1,2,3", "--out", "OUT"], "--starts"),
+    (["evaluate", "RUN", "--cues", "tau+lift", "--out", "OUT"], "cue 'lift'"),
+    (["evaluate", "RUN", "--updraft", "w0=8,spread=-1", "--out", "OUT"],
+     "GaussianUpdraft.spread"),
+])
+def test_bad_input_is_one_line_and_exit_2(tiny_run, tmp_path, capsys, argv, needle):
+    before = _listing(tiny_run)
+    argv = [str(tiny_run) if a == "RUN" else str(tmp_path / "o.csv") if a == "OUT"
+            else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1
+    assert _listing(tiny_run) == before
+
+
+def test_existing_output_folder_is_refused_untouched(tiny_run, capsys):
+    before = _listing(tiny_run)
+    assert main(["paper", "--preset", "tiny", "--out", str(tiny_run)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert _listing(tiny_run) == before
+
+
+def test_checkpoint_from_another_config_is_refused(tiny_run, tmp_path, capsys):
+    import shutil
+
+    copy = tmp_path / "agents"
+    shutil.copytree(tiny_run / "agents", copy)
+    meta = json.loads((copy / "agents.json").read_text())
+    meta["config"]["batch_size"] = 7
+    (copy / "agents.json").write_text(json.dumps(meta))
+    assert main(["evaluate", str(copy), "--out", str(tmp_path / "o.csv")]) == 2
+    assert "another TD3 config" in capsys.readouterr().err
+    assert not (tmp_path / "o.csv").exists()
