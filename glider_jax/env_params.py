@@ -21,8 +21,10 @@ PAPER_PITCH_LIMIT = 10.0 * DEG
 PAPER_ROLL_LIMIT = 60.0 * DEG
 
 #: The RK4 step inside each 1 s agent step. 0.02 s keeps the closed loop's
-#: 100 s episode return within 1e-3 J/kg and the position within 1 mm of a
-#: 0.002 s reference (tests/test_integration_accuracy.py measures it).
+#: 100 s episode return within 0.01 J/kg (7e-3 measured, 1e-6 of R) and the
+#: position within 1 mm (0.7 mm) of a 0.002 s reference; the error falls only to
+#: first order in the step because of surface saturation and the integrator clamp
+#: (tests/test_integration_accuracy.py, docs/controller.md).
 DEFAULT_PHYSICS_STEP = 0.02
 
 
