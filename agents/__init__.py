@@ -5,14 +5,31 @@ auto-reset and info["final_obs"], step_env, default_params, Box spaces).
 """
 
 from agents.buffer import ReplayBuffer, buffer_nbytes
-from agents.config import TD3Config
+from agents.checkpoint import (
+    CheckpointError,
+    read_meta,
+    restore_checkpoint,
+    save_checkpoint,
+)
+from agents.config import TD3Config, stack_configs
+from agents.evaluate import Policy, act, evaluate, evaluate_batch, policy_of
 from agents.td3 import TrainState
 from agents.train import make_train, make_train_chunks
 from agents.validate import validate_config
 
 __all__ = [
+    "CheckpointError",
     "ReplayBuffer",
+    "Policy",
     "TD3Config",
+    "act",
+    "evaluate",
+    "evaluate_batch",
+    "policy_of",
+    "read_meta",
+    "restore_checkpoint",
+    "save_checkpoint",
+    "stack_configs",
     "TrainState",
     "buffer_nbytes",
     "make_train",

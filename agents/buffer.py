@@ -57,7 +57,8 @@ def buffer_add(buf: ReplayBuffer, obs: jax.Array, action: jax.Array,
 
 
 def buffer_sample(buf: ReplayBuffer, key: jax.Array, batch_size: int) -> dict:
-    """`batch_size` transitions drawn uniformly with replacement from the filled part."""
+    """`batch_size` transitions drawn uniformly (with replacement) from the filled
+    part of the buffer."""
     idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
     return {
         "obs": buf.obs[idx],

@@ -85,3 +85,22 @@ class TD3Config:
     def fingerprint(self) -> str:
         """A canonical JSON string identifying this configuration."""
         return json.dumps(self.to_dict(), sort_keys=True)
+
+
+def stack_configs(configs: list[TD3Config]) -> TD3Config:
+    """One config whose numeric leaves are stacked along a new leading axis.
+
+    All configs must share their static fields; vmap over the result (calling
+    make_train inside the mapped function) trains one agent per entry.
+    """
+    statics = {c.replace(**_zero_leaves()) for c in configs}
+    if len(statics) != 1:
+        raise ValueError("stack_configs: the configs differ in static fields")
+    return jax.tree.map(lambda *x: np.stack([np.asarray(v, np.float32) for v in x]),
+                        *configs)
+
+
+def _zero_leaves() -> dict[str, float]:
+    names = [f.name for f in dataclasses.fields(TD3Config)
+             if f.metadata.get("pytree_node", True)]
+    return dict.fromkeys(names, 0.0)

@@ -35,7 +35,7 @@ def policy_of(state: TrainState | Policy) -> Policy:
     return Policy(actor=state.actor, scaling=state.scaling)
 
 
-def _actor_module(actor_params: Any, batch_ndim: int) -> Actor:
+def _actor_module(actor_params: Any) -> Actor:
     """The Actor whose widths match these params (read from the kernel shapes)."""
     mlp = actor_params["params"]["MLP_0"]
     widths = [mlp[f"Dense_{i}"]["kernel"].shape[-1] for i in range(len(mlp))]
@@ -44,7 +44,7 @@ def _actor_module(actor_params: Any, batch_ndim: int) -> Actor:
 
 def act(policy: Policy, obs: jax.Array) -> jax.Array:
     """Deterministic env action for one unbatched policy: obs (..., obs_dim)."""
-    module = _actor_module(policy.actor, 0)
+    module = _actor_module(policy.actor)
     return policy.scaling.action(module.apply(policy.actor, policy.scaling.obs(obs)))
 
 
@@ -94,3 +94,74 @@ def rollout_one(policy: Policy, env: Any, params: Any, key: jax.Array,
     carry, _, _ = jax.lax.while_loop(cond, body, (carry, jnp.zeros((), jnp.int32),
                                                   k_loop))
     return carry[2], None
+
+
+def _policy_batch_shape(policy: Policy) -> tuple[int, ...]:
+    return tuple(policy.scaling.obs_offset.shape[:-1])
+
+
+def _params_batch_shape(env: Any, params: Any) -> tuple[int, ...]:
+    """Broadcast of every leaf's leading axes beyond env.default_params' leaf."""
+    ref = env.default_params
+    shapes = jax.tree.leaves(jax.tree.map(
+        lambda x, r: jnp.shape(x)[: jnp.ndim(x) - jnp.ndim(r)], params, ref),
+        is_leaf=lambda x: isinstance(x, tuple))
+    return tuple(np.broadcast_shapes(*shapes)) if shapes else ()
+
+
+def _flatten(tree: Any, ref: Any, shape: tuple[int, ...]) -> Any:
+    """Broadcast each leaf's batch axes (beyond ref's leaf) to shape, then flatten."""
+    n = int(np.prod(shape))
+
+    def one(x, r):
+        x = jnp.asarray(x)
+        core = x.shape[x.ndim - jnp.ndim(r):]
+        return jnp.broadcast_to(x, shape + core).reshape((n,) + core)
+
+    return jax.tree.map(one, tree, ref)
+
+
+def evaluate_batch(policy: TrainState | Policy, env: Any, env_params: Any,
+                   key: jax.Array, *, episodes: int = 1, max_steps: int | None = None,
+                   trajectories: bool = False) -> dict[str, Any]:
+    """Fly every (policy, env_params) pair of the broadcast batch `episodes` times.
+
+    policy: a TrainState or Policy with batch shape P; env_params: batch shape E
+    (leading axes beyond env.default_params'). B = broadcast(P, E). Returns
+    {"returns": (*B, episodes) float32} and, with trajectories=True (max_steps
+    required), "trajectory": per-step arrays of shape (*B, episodes, max_steps,
+    ...) with keys obs, action, reward, info, valid, terminated, truncated.
+    """
+    if trajectories and max_steps is None:
+        raise ValueError("trajectories=True needs max_steps (an int)")
+    policy = policy_of(policy)
+    p_shape = _policy_batch_shape(policy)
+    e_shape = _params_batch_shape(env, env_params)
+    shape = tuple(np.broadcast_shapes(p_shape, e_shape))
+    n = int(np.prod(shape))
+    one_pol = jax.tree.map(lambda x: x[(0,) * len(p_shape)], policy)
+    flat_pol = _flatten(policy, one_pol, shape)
+    flat_par = _flatten(env_params, env.default_params, shape)
+    keys = jax.random.split(raw_key(key), n * episodes).reshape(n, episodes, -1)
+
+    def one(pol, par, k):
+        return rollout_one(pol, env, par, k, max_steps, trajectories)
+
+    per_pair = jax.vmap(one, in_axes=(None, None, 0))
+    ret, traj = jax.jit(jax.vmap(per_pair))(flat_pol, flat_par, keys)
+    unflat = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
+    out = {"returns": unflat(ret)}
+    if trajectories:
+        out["trajectory"] = jax.tree.map(unflat, traj)
+    return out
+
+
+def evaluate(state: TrainState | Policy, env: Any, env_params: Any, key: jax.Array,
+             episodes: int = 10, max_steps: int | None = None) -> jax.Array:
+    """Deterministic-policy episode returns, shape (*B, episodes) (see evaluate_batch).
+
+    A return is the sum of (unscaled) rewards of one episode until terminated or
+    truncated (or max_steps, if given).
+    """
+    return evaluate_batch(state, env, env_params, key, episodes=episodes,
+                          max_steps=max_steps)["returns"]

@@ -81,19 +81,28 @@ def init_state(config: TD3Config, nets: Nets, env: Any, env_params: Any,
     )
 
 
-def critic_update(config: TD3Config, nets: Nets, state: TrainState,
-                  batch: dict, key: jax.Array) -> tuple[TrainState, dict]:
-    """Eqs. 7-9: smoothed target action, min of target critics, MSE on both Qs."""
-    sc = state.scaling
-    next_obs = sc.obs(batch["next_obs"])
+def td_target(config: TD3Config, nets: Nets, state: TrainState, batch: dict,
+              key: jax.Array) -> jax.Array:
+    """Eqs. 7-8: y = r + gamma (1 - terminated) min_i Q'_i(o', pi'(o') + clipped eps).
+
+    Only `terminated` stops the bootstrap; truncated transitions bootstrap from
+    their true final observation (stored as next_obs). Shape (B,).
+    """
+    next_obs = state.scaling.obs(batch["next_obs"])
     a_next = nets.actor.apply(state.actor_target, next_obs)
     noise = jax.random.normal(key, a_next.shape, a_next.dtype) * config.policy_noise
     noise = jnp.clip(noise, -config.noise_clip, config.noise_clip)
     a_next = jnp.clip(a_next + noise, -1.0, 1.0)
     q_next = nets.critic.apply(state.critic_target, next_obs, a_next).min(axis=0)
     not_done = 1.0 - batch["terminated"].astype(q_next.dtype)
-    y = jax.lax.stop_gradient(batch["reward"] + config.gamma * not_done * q_next)
-    obs = sc.obs(batch["obs"])
+    return jax.lax.stop_gradient(batch["reward"] + config.gamma * not_done * q_next)
+
+
+def critic_update(config: TD3Config, nets: Nets, state: TrainState,
+                  batch: dict, key: jax.Array) -> tuple[TrainState, dict]:
+    """Eq. 9 on both critics (summed MSE to the shared target), one Adam step."""
+    y = td_target(config, nets, state, batch, key)
+    obs = state.scaling.obs(batch["obs"])
 
     def loss_fn(params):
         q = nets.critic.apply(params, obs, batch["action"])  # (2, B)

@@ -57,14 +57,19 @@ def _transition(config, nets, env, env_params, state: TrainState, _):
                              state.replace(key=key), k_env)
     batch = buffer_sample(state.buffer, k_sample, config.batch_size)
 
-    def update(s):
-        return critic_update(config, nets, s, batch, k_noise)
+    def update(learner):
+        s = state.replace(critic=learner[0], critic_opt=learner[1])
+        s, info = critic_update(config, nets, s, batch, k_noise)
+        return (s.critic, s.critic_opt), info
 
-    def skip(s):
-        return s, {"critic_loss": jnp.zeros(()), "q": jnp.zeros(())}
+    def skip(learner):
+        return learner, {"critic_loss": jnp.zeros(()), "q": jnp.zeros(())}
 
+    # the cond carries only what it changes (a vmapped cond selects its outputs)
     learn = state.step > config.warmup_steps
-    state, info = jax.lax.cond(learn, update, skip, state)
+    learner, info = jax.lax.cond(learn, update, skip,
+                                 (state.critic, state.critic_opt))
+    state = state.replace(critic=learner[0], critic_opt=learner[1])
     return state, {**stats, **info, "obs_batch": batch["obs"],
                    "learn": learn.astype(jnp.float32)}
 
@@ -75,10 +80,19 @@ def _iteration(config, nets, env, env_params, state: TrainState, _):
         lambda s, x: _transition(config, nets, env, env_params, s, x),
         state, None, length=config.policy_delay)
     learn = out["learn"][-1] > 0
-    state, actor_loss = jax.lax.cond(
-        learn,
-        lambda s: actor_update(config, nets, s, out["obs_batch"][-1]),
-        lambda s: (s, jnp.zeros(())), state)
+    fields = ("actor", "actor_opt", "actor_target", "critic_target")
+
+    def update(learner):
+        s = state.replace(**dict(zip(fields, learner, strict=True)))
+        s, loss = actor_update(config, nets, s, out["obs_batch"][-1])
+        return tuple(getattr(s, f) for f in fields), loss
+
+    def skip(learner):
+        return learner, jnp.zeros(())
+
+    learner, actor_loss = jax.lax.cond(
+        learn, update, skip, tuple(getattr(state, f) for f in fields))
+    state = state.replace(**dict(zip(fields, learner, strict=True)))
     n_learn = out["learn"].sum()
     metrics = {
         "episodes": out["episodes"].sum(), "return_sum": out["return_sum"].sum(),

@@ -1,0 +1,140 @@
+"""Save / restore a batch of TD3 agents with orbax-checkpoint, refusing bad ones.
+
+Layout of a checkpoint directory:
+  state/          orbax StandardCheckpointer tree (the TrainState batch)
+  td3_meta.json   config fingerprint, batch shape, dims, whether the buffer is in;
+                  written last, so a directory without it is partial.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+from agents.config import TD3Config
+from agents.td3 import Nets, TrainState, init_state
+
+META = "td3_meta.json"
+FORMAT = "glider-jax-td3/1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is partial, corrupt or from another configuration."""
+
+
+def _meta(state: TrainState, config: TD3Config, include_buffer: bool,
+          extra: dict | None) -> dict:
+    return {
+        "format": FORMAT,
+        "config": config.to_dict(),
+        "batch_shape": list(state.step.shape),
+        "obs_dim": int(state.obs.shape[-1]),
+        "action_dim": int(state.scaling.act_low.shape[-1]),
+        "include_buffer": include_buffer,
+        "step": int(np.max(np.asarray(state.step))),
+        "extra": extra or {},
+    }
+
+
+def save_checkpoint(path: str | os.PathLike, state: TrainState, config: TD3Config,
+                    *, include_buffer: bool = True, extra: dict | None = None) -> Path:
+    """Write a batch of agents to a new directory `path` (never overwrites).
+
+    include_buffer=False drops the replay buffers (much smaller; a resumed run
+    then starts from an empty buffer and is no longer bit-identical).
+    """
+    path = Path(path).absolute()
+    if path.exists():
+        raise FileExistsError(f"refusing to overwrite existing checkpoint {path}")
+    meta = _meta(state, config, include_buffer, extra)
+    tree = state if include_buffer else state.replace(buffer=None)
+    path.mkdir(parents=True)
+    with ocp.StandardCheckpointer() as ckptr:
+        ckptr.save(path / "state", tree)
+        ckptr.wait_until_finished()
+    tmp = path / (META + ".tmp")
+    tmp.write_text(json.dumps(meta, indent=1, sort_keys=True))
+    os.replace(tmp, path / META)
+    return path
+
+
+def read_meta(path: str | os.PathLike) -> dict:
+    """The metadata of a complete checkpoint; raises if missing or partial."""
+    path = Path(path).absolute()
+    if not path.exists():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    meta_file = path / META
+    if not meta_file.is_file() or not (path / "state").is_dir():
+        raise CheckpointError(
+            f"checkpoint {path} is partial (missing {META} or state/): "
+            "it was not completely written; refusing to load it")
+    meta = json.loads(meta_file.read_text())
+    if meta.get("format") != FORMAT:
+        raise CheckpointError(f"checkpoint {path} has format {meta.get('format')!r},"
+                              f" expected {FORMAT!r}")
+    return meta
+
+
+def _check_config(path: Path, meta: dict, config: TD3Config) -> None:
+    want = config.to_dict()
+    got = meta["config"]
+    diff = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
+    if diff:
+        lines = ", ".join(f"{k}: saved {got.get(k)!r} != given {want.get(k)!r}"
+                          for k in diff)
+        raise CheckpointError(
+            f"checkpoint {path} was written with another config ({lines}); "
+            "refusing to load it")
+
+
+def abstract_state(config: TD3Config, env: Any, env_params: Any,
+                   batch_shape: tuple[int, ...]) -> TrainState:
+    """ShapeDtypeStructs of a TrainState batch (no computation, no allocation)."""
+    nets = Nets(config, env.action_space(env_params).shape[0])
+    fn = lambda k: init_state(config, nets, env, env_params, k)  # noqa: E731
+    for _ in batch_shape:
+        fn = jax.vmap(fn)
+    keys = jax.ShapeDtypeStruct(tuple(batch_shape) + (2,), np.uint32)
+    return jax.eval_shape(fn, keys)
+
+
+def restore_checkpoint(path: str | os.PathLike, config: TD3Config, env: Any,
+                       env_params: Any = None, sharding: Any = None) -> TrainState:
+    """Restore the batch saved at `path`, checking it is complete and matches.
+
+    config must equal the saved one (fingerprint), env gives the shapes
+    (env_params defaults to env.default_params). sharding: a jax Sharding for
+    every leaf (default: the first device). Without a saved buffer, the buffer
+    comes back empty.
+    """
+    path = Path(path).absolute()
+    meta = read_meta(path)
+    _check_config(path, meta, config)
+    params = env.default_params if env_params is None else env_params
+    batch = tuple(meta["batch_shape"])
+    like = abstract_state(config, env, params, batch)
+    sharding = sharding or jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    with_sharding = lambda x: jax.ShapeDtypeStruct(  # noqa: E731
+        x.shape, x.dtype, sharding=sharding)
+    like = jax.tree.map(with_sharding, like)
+    target = like if meta["include_buffer"] else like.replace(buffer=None)
+    try:
+        with ocp.StandardCheckpointer() as ckptr:
+            state = ckptr.restore(path / "state", target)
+    except Exception as err:  # orbax raises many types for damaged trees
+        raise CheckpointError(f"checkpoint {path} is partial or corrupt: {err}"
+                              ) from err
+    if not meta["include_buffer"]:
+        empty = jax.tree.map(lambda x: jax.numpy.zeros(x.shape, x.dtype), like.buffer)
+        state = state.replace(buffer=empty)
+    return state
+
+
+__all__ = ["CheckpointError", "abstract_state", "read_meta",
+           "restore_checkpoint", "save_checkpoint"]

@@ -1,0 +1,177 @@
+"""TD3 training loop: chunking, vmapping, tracing, targets, config checks, memory."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from pendulum_env import Box
+from test_td3_helpers import ENV, PARAMS, CountEnv, assert_trees_equal, tiny_config
+
+import agents
+from agents.checkpoint import abstract_state
+from agents.spaces import make_scaling
+from agents.td3 import Nets, init_state, td_target
+
+GIB = 1024**3
+
+
+@pytest.fixture(scope="module")
+def chunked_and_single():
+    """One jitted scan vs init + 4 jitted chunks, with a trace counter."""
+    cfg = tiny_config()
+    key = jax.random.PRNGKey(3)
+    single = jax.jit(agents.make_train(cfg, ENV, PARAMS))(key)
+    init, run_chunk, n_chunks = agents.make_train_chunks(cfg, ENV, PARAMS, 100)
+    traces = []
+
+    def counted(state):
+        traces.append(1)
+        return run_chunk(state)
+
+    chunk = jax.jit(counted)
+    state, rows = jax.jit(init)(key), []
+    for _ in range(n_chunks):
+        state, m = chunk(state)
+        rows.append(m)
+    metrics = jax.tree.map(lambda *x: jnp.concatenate(x), *rows)
+    return single, (state, metrics), n_chunks, len(traces)
+
+
+def test_chunked_run_is_bit_identical_to_one_scan(chunked_and_single):
+    (s1, m1), (s2, m2), n_chunks, _ = chunked_and_single
+    assert n_chunks == 4
+    assert int(s1.step) == 400 and m1["episodes"].shape == (4,)
+    assert_trees_equal(s1, s2)
+    assert_trees_equal(m1, m2)
+
+
+def test_run_chunk_traced_once(chunked_and_single):
+    assert chunked_and_single[3] == 1
+
+
+def test_training_changes_params_and_targets_lag(chunked_and_single):
+    (s, m), _, _, _ = chunked_and_single
+    s0 = init_state(tiny_config(), Nets(tiny_config(), 1), ENV, PARAMS,
+                    jax.random.PRNGKey(3))
+    k = lambda p: p["params"]["MLP_0"]["Dense_0"]["kernel"]  # noqa: E731
+    assert not np.allclose(k(s.actor), k(s0.actor))
+    assert not np.allclose(k(s.actor), k(s.actor_target))
+    # 300 learning steps of 400: warm-up without updates, then one per step
+    np.testing.assert_array_equal(m["critic_updates"], [0, 100, 100, 100])
+    assert np.isnan(m["critic_loss"][0]) and np.all(np.isfinite(m["critic_loss"][1:]))
+
+
+def _assert_close(a, b) -> None:
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)
+
+
+def test_vmap_over_keys_matches_individual_runs(chunked_and_single):
+    (alone, m_alone), _, _, _ = chunked_and_single
+    keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(3)])
+    batched, m = jax.jit(jax.vmap(agents.make_train(tiny_config(), ENV, PARAMS)))(keys)
+    one = jax.tree.map(lambda x: x[1], batched)
+    # vmapped matmuls may round differently in the last bit: compare closely
+    _assert_close(one.buffer, alone.buffer)
+    _assert_close(one.actor, alone.actor)
+    _assert_close(one.critic_target, alone.critic_target)
+    assert not np.allclose(batched.buffer.obs[0], batched.buffer.obs[1])
+
+
+def test_vmap_over_hyperparameters_matches_individual_runs():
+    cfgs = [tiny_config(total_steps=200, learning_rate=lr, tau=t)
+            for lr, t in ((1e-3, 0.01), (3e-4, 0.005))]
+    key = jax.random.PRNGKey(1)
+
+    def run(c):
+        return agents.make_train(c, ENV, PARAMS)(key)[0]
+
+    batched = jax.jit(jax.vmap(run))(agents.stack_configs(cfgs))
+    single = jax.jit(run)  # config leaves traced: one compile for both
+    for i, cfg in enumerate(cfgs):
+        alone = single(jax.tree.map(jnp.float32, cfg))
+        _assert_close(jax.tree.map(lambda x, i=i: x[i], batched.critic), alone.critic)
+    d = lambda s: s.actor["params"]["MLP_0"]["Dense_0"]["kernel"]  # noqa: E731
+    assert not np.allclose(d(batched)[0], d(batched)[1])
+
+
+def test_termination_stops_bootstrap_truncation_does_not():
+    cfg = tiny_config(gamma=0.9, policy_noise=0.0)
+    nets = Nets(cfg, 1)
+    state = init_state(cfg, nets, ENV, PARAMS, jax.random.PRNGKey(0))
+    next_obs = jnp.array([[1.0, 0.0, 0.5], [1.0, 0.0, 0.5]])
+    batch = {"next_obs": next_obs, "reward": jnp.array([2.0, 2.0]),
+             "terminated": jnp.array([True, False])}
+    y = td_target(cfg, nets, state, batch, jax.random.PRNGKey(1))
+    a = nets.actor.apply(state.actor_target, state.scaling.obs(next_obs))
+    q = nets.critic.apply(state.critic_target, state.scaling.obs(next_obs), a)
+    np.testing.assert_allclose(y[0], 2.0)
+    np.testing.assert_allclose(y[1], 2.0 + 0.9 * q[:, 1].min(), rtol=1e-6)
+    assert abs(float(q[:, 1].min())) > 1e-4
+
+
+def test_buffer_stores_final_obs_at_truncation(chunked_and_single):
+    (s, _), _, _, _ = chunked_and_single
+    b = jax.tree.map(np.asarray, s.buffer)
+    assert int(b.size) == 400 and not np.any(b.terminated)
+    cont = np.abs(b.next_obs[:399] - b.obs[1:400]).max(axis=1)
+    assert np.all(cont[:199] == 0) and np.all(cont[200:399] == 0)
+    assert cont[199] > 0  # the step that truncated: next_obs is not the reset obs
+    th = np.arctan2(b.next_obs[199, 1], b.next_obs[199, 0])
+    th_prev = np.arctan2(b.obs[199, 1], b.obs[199, 0])
+    dth = (th - th_prev + np.pi) % (2 * np.pi) - np.pi
+    np.testing.assert_allclose(dth, b.next_obs[199, 2] * 0.05, atol=1e-4)
+
+
+BAD = [
+    (dict(batch_size=600), "batch_size", "600", "at most buffer_size = 500"),
+    (dict(learning_rate=-1e-3), "learning_rate", "-0.001", "(0, inf)"),
+    (dict(policy_delay=0), "policy_delay", "0", "[1,"),
+    (dict(tau=0.0), "tau", "0.0", "(0, 1]"),
+    (dict(tau=1.5), "tau", "1.5", "(0, 1]"),
+    (dict(gamma=1.2), "gamma", "1.2", "[0, 1]"),
+    (dict(obs_dim=12), "obs_dim", "12", "3"),
+    (dict(action_dim=2), "action_dim", "2", "1"),
+    (dict(total_steps=450), "total_steps", "450", "multiple of log_interval"),
+    (dict(learning_starts=5000), "learning_starts", "5000", "[0, 400]"),
+]
+
+
+@pytest.mark.parametrize(("kw", "field", "value", "allowed"), BAD)
+def test_bad_config_raises_before_compiling(kw, field, value, allowed):
+    cfg = tiny_config(**kw)
+    with pytest.raises(ValueError) as err:
+        agents.make_train(cfg, ENV, PARAMS)  # raises here, before any tracing
+    msg = str(err.value)
+    assert f"TD3Config.{field} = {value}" in msg and allowed in msg, msg
+
+
+def test_bad_chunk_steps_raise():
+    with pytest.raises(ValueError, match="chunk_steps = 150"):
+        agents.make_train_chunks(tiny_config(), ENV, PARAMS, 150)
+
+
+def test_obs_normalisation_uses_finite_bounds_only():
+    obs_space = Box(jnp.array([-1.0, 0.0, -jnp.inf]), jnp.array([1.0, 100.0, 5.0]),
+                    (3,))
+    sc = make_scaling(obs_space, Box(-2.0, 2.0, (1,)), normalize_obs=True)
+    np.testing.assert_allclose(sc.obs(jnp.array([0.5, 100.0, 7.0])), [0.5, 1.0, 7.0])
+    np.testing.assert_allclose(sc.action(jnp.array([-1.0, 0.0, 1.0])), [-2, 0, 2])
+    off = make_scaling(obs_space, Box(-2.0, 2.0, (1,)), normalize_obs=False)
+    np.testing.assert_allclose(off.obs(jnp.array([0.5, 100.0, 7.0])), [0.5, 100, 7])
+
+
+def test_default_buffer_fits_84_and_819_agents_in_24_gib():
+    cfg = agents.TD3Config(total_steps=50_000)
+    per_buffer = agents.buffer_nbytes(cfg.buffer_size, 12, 2)
+    # obs + next_obs 2*12 float32, action 2 float32, reward float32, bool terminated
+    assert per_buffer == cfg.buffer_size * (24 * 4 + 2 * 4 + 4 + 1) + 8
+    env = CountEnv()
+    like = abstract_state(cfg, env, env.default_params, ())
+    per_agent = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(like))
+    assert per_buffer < per_agent < per_buffer * 1.05
+    for n in (84, 819):
+        assert n * per_agent < 24 * GIB, (n, n * per_agent / GIB)
+    assert 819 * per_agent > 4 * GIB  # the bound is not vacuous
