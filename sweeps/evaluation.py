@@ -19,6 +19,7 @@ from glider_jax import CUE_NAMES, SoaringEnv
 from sweeps.distributed import agent_mesh, agent_sharding, shard_agents
 from sweeps.progress import Progress
 from sweeps.spec import AgentSpec
+from sweeps.trees import stack_trees
 
 #: Rollouts per compiled evaluation call.
 BLOCK = 256
@@ -39,10 +40,6 @@ class RolloutBatch:
 
     def __len__(self) -> int:
         return len(self.agent_index)
-
-
-def _stack(trees):
-    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)
 
 
 @functools.lru_cache(maxsize=8)
@@ -85,7 +82,7 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
         hi = min(lo + block, n)
         idx = jnp.asarray(batch.agent_index[lo:hi])
         chunk = (jax.tree.map(lambda x, i=idx: x[i], pol_all),
-                 _stack(batch.params[lo:hi]), keys[lo:hi])
+                 stack_trees(batch.params[lo:hi]), keys[lo:hi])
         ret, traj = flyer(*shard_agents(_pad(chunk, block), sharding))
         parts.append(jax.tree.map(lambda x, m=hi - lo: np.asarray(x[:m]),
                                   (ret, traj)))

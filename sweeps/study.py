@@ -20,6 +20,7 @@ from sweeps.results import write_csv, write_json, write_npz
 from sweeps.rundir import RunDir
 from sweeps.spec import EVAL_STARTS, StudySpec
 from sweeps.training import BatchTrainer, train_all
+from sweeps.trees import stack_trees
 
 AGENTS = "agents"
 TRAJECTORY_KEYS = ("pos_ned", "airspeed", "euler", "setpoints", "altitude")
@@ -72,7 +73,8 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
         candidates[s] = cue_candidates(traj["obs"][i], traj["valid"][i])
     masked = masking_flights(best, candidates, starts)
     flown_masked = fly(policy, masked, jax.random.fold_in(key, 1), label="S1-S3")
-    all_rows = own_rows + rows(masked, flown_masked, table)
+    pilot_rows, pilot_traj = _pilot_stage(starts)
+    all_rows = own_rows + rows(masked, flown_masked, table) + pilot_rows
     write_csv(run.path / "results.csv", all_rows, overwrite=True)
     s4_traj = _trajectories(flown_own, np.array([r["stage"] == "S4"
                                                  for r in own_rows]))
@@ -81,11 +83,39 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
               **{f"reference_{k}": v for k, v in traj.items()},
               **{f"s4_{k}": v for k, v in s4_traj.items()},
               s4_agent=np.array([r["agent"] for r in own_rows
-                                 if r["stage"] == "S4"]))
+                                 if r["stage"] == "S4"]), **pilot_traj)
     write_json(run.path / "results.json",
                {"rows": all_rows, "best_s0_agent": best,
                 "summary": summaries(all_rows)})
     run.finish("evaluate", time.perf_counter() - t0)
+
+
+def _pilot_stage(starts) -> tuple[list[dict], dict[str, np.ndarray]]:
+    """B3: the classical thermalling pilot from the same starts, same air."""
+    from glider_jax import SoaringEnv
+    from glider_jax.thermalling import ThermallingPilot, fly_pilot
+    from sweeps.masking import eval_params
+
+    env = SoaringEnv()
+    params = stack_trees([eval_params(EVAL_STARTS[s], ()) for s in starts])
+    keys = jax.random.split(jax.random.PRNGKey(0), len(starts))
+    ret, traj = jax.jit(jax.vmap(lambda p, k: fly_pilot(ThermallingPilot(), env, p,
+                                                        k)))(params, keys)
+    traj = jax.tree.map(np.asarray, traj)
+    valid = traj["valid"].astype(bool)
+    out = []
+    for i, s in enumerate(starts):
+        terminated = valid[i].sum() < valid.shape[1]
+        out.append({"stage": "B3", "cues_live": "classical", "held_cue": "",
+                    "fixed_choice": "live", "agent": -1, "agent_group": "B3",
+                    "agent_cues": "classical", "train_start_x": "",
+                    "train_start_y": "", "seed": "", "eval_start": s,
+                    "eval_start_x": EVAL_STARTS[s][0],
+                    "eval_start_y": EVAL_STARTS[s][1], "R": float(ret[i]),
+                    "steps": int(valid[i].sum()), "survived": bool(not terminated),
+                    "gained_energy": bool(ret[i] > 0)})
+    return out, {"b3_pos_ned": traj["pos_ned"], "b3_valid": traj["valid"],
+                 "b3_start": np.asarray(starts)}
 
 
 def summaries(all_rows: list[dict]) -> dict:
@@ -97,8 +127,13 @@ def summaries(all_rows: list[dict]) -> dict:
             baseline[r["eval_start"]] = r["R"]
     pairs = aggregate.s3_pairs_table(all_rows)
     groups = aggregate.s4_groups(all_rows)
+    pilot = np.full(len(EVAL_STARTS), np.nan)
+    for r in all_rows:
+        if r["stage"] == "B3":
+            pilot[r["eval_start"]] = r["R"]
     return {
         "baseline_all_live": baseline,
+        "classical_pilot": pilot,
         "s1_missing": aggregate.s1_missing(all_rows, baseline),
         "s2_single": aggregate.s2_single(all_rows),
         "s3_pairs": pairs,

@@ -22,13 +22,20 @@ from glider_jax import SoaringEnv, cue_mask_from_names, make_env_params
 from sweeps.distributed import agent_mesh, agent_sharding, shard_agents
 from sweeps.progress import Progress
 from sweeps.spec import AgentSpec, StudySpec
+from sweeps.trees import stack_trees
 
 CHECKPOINTS = "checkpoints"
 
 
+#: Rewards (J/kg per 1 s step, up to ~100) are stored times 0.01: measured on the
+#: all-cue agent, 3 seeds, 40k steps, the mean R over the eight starts of the best
+#: seed reached 6215 J/kg with 0.01 and 5061 J/kg with 1.0 (agents/README.md).
+REWARD_SCALE = 0.01
+
+
 def td3_config(spec: StudySpec) -> agents.TD3Config:
     """The study's TD3 configuration (defaults of agents.TD3Config otherwise)."""
-    return agents.TD3Config(total_steps=spec.total_steps,
+    return agents.TD3Config(total_steps=spec.total_steps, reward_scale=REWARD_SCALE,
                             actor_hidden=spec.hidden, critic_hidden=spec.hidden,
                             log_interval=spec.log_interval)
 
@@ -38,11 +45,6 @@ def agent_env_params(agent: AgentSpec):
     return make_env_params(start_x=agent.train_start[0],
                            start_y=agent.train_start[1],
                            cue_mask=cue_mask_from_names(agent.cues))
-
-
-def stack(trees):
-    """Stack a list of equal pytrees along a new leading axis."""
-    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)
 
 
 def agent_keys(spec: StudySpec, n: int) -> jax.Array:
@@ -58,7 +60,7 @@ class BatchTrainer:
         self.spec, self.env = spec, env or SoaringEnv()
         self.config = td3_config(spec)
         self.table = spec.agents()
-        self.params = stack([agent_env_params(a) for a in self.table])
+        self.params = stack_trees([agent_env_params(a) for a in self.table])
         # Validate config against the env before anything compiles.
         agents.validate_config(self.config, self.env, self.env.default_params)
         self.mesh = agent_mesh(len(self.table))
