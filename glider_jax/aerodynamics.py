@@ -7,6 +7,8 @@ moments about the centre of gravity, SI units.
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -27,12 +29,51 @@ class AirData:
     beta: jax.Array
 
 
+#: atan(a) / a = sum_k c_k a^(2k) on [0, 1], fitted to 1.5e-8 relative error.
+_ATAN_COEFFS = (
+    0.9999999847656796, -0.33333073343663966, 0.19992619357690813,
+    -0.14203644154918796, 0.10640932640716501, -0.0750429123605206,
+    0.04269147604743479, -0.016068599749779044, 0.002849881658465458,
+)
+
+
+def atan2(y: jax.Array, x: jax.Array) -> jax.Array:
+    """``jnp.arctan2`` for float32 by a polynomial that XLA's CPU backend vectorises.
+
+    XLA lowers arctan2 to a scalar libm call per element (about 10 ns each, the
+    largest single cost of a derivative evaluation); this is a few fused
+    multiply-adds. Within 2.3 ulp of the exact atan2 (libm's atan2f: 1.4 ulp),
+    with its signed zeros and quadrants, NaN in NaN out; atan2(+-inf, +-inf) is
+    NaN here. Other dtypes use ``jnp.arctan2``.
+    """
+    y, x = jnp.asarray(y), jnp.asarray(x)
+    if jnp.result_type(y, x) != jnp.float32:
+        return jnp.arctan2(y, x)
+    ax, ay = jnp.abs(x), jnp.abs(y)
+    big, small = jnp.maximum(ax, ay), jnp.minimum(ax, ay)
+    a = small / jnp.where(big == 0, 1.0, big)  # in [0, 1]; 0 at the origin
+    s = a * a
+    poly = _ATAN_COEFFS[-1]
+    for c in _ATAN_COEFFS[-2::-1]:
+        poly = poly * s + c
+    r = a * poly  # atan(a) in [0, pi/4]
+    r = jnp.where(ay > ax, jnp.float32(0.5 * math.pi) - r, r)
+    r = jnp.where(jnp.signbit(x), jnp.float32(math.pi) - r, r)
+    return jnp.where(jnp.signbit(y), -r, r)
+
+
+def air_data_components(u, v, w):
+    """(airspeed, alpha, beta) from the air-relative body velocity components."""
+    airspeed = jnp.sqrt(u * u + v * v + w * w)
+    alpha = atan2(w, u)
+    beta = atan2(v, jnp.sqrt(u * u + w * w))
+    return airspeed, alpha, beta
+
+
 def air_data(vel_air_body: jax.Array) -> AirData:
     """Airspeed, angle of attack and sideslip from the air-relative body velocity."""
     u, v, w = vel_air_body[..., 0], vel_air_body[..., 1], vel_air_body[..., 2]
-    airspeed = jnp.sqrt(u * u + v * v + w * w)
-    alpha = jnp.arctan2(w, u)
-    beta = jnp.arctan2(v, jnp.sqrt(u * u + w * w))
+    airspeed, alpha, beta = air_data_components(u, v, w)
     return AirData(airspeed=airspeed, alpha=alpha, beta=beta)
 
 
@@ -46,13 +87,9 @@ def drag_coefficient(af: Airframe, cl) -> jax.Array:
     return af.cd0 + af.induced_drag_factor * cl * cl
 
 
-def aero_coefficients(
-    af: Airframe, ad: AirData, rates_hat: jax.Array, surfaces: jax.Array
-) -> tuple[jax.Array, jax.Array]:
-    """Body-axis force coefficients (CX, CY, CZ) and moment ones (Cl, Cm, Cn)."""
-    p_hat, q_hat, r_hat = rates_hat[..., 0], rates_hat[..., 1], rates_hat[..., 2]
-    de, da, dr = surfaces[..., 0], surfaces[..., 1], surfaces[..., 2]
-    alpha, beta = ad.alpha, ad.beta
+def aero_coefficient_components(af: Airframe, alpha, beta, p_hat, q_hat, r_hat,
+                                de, da, dr):
+    """(CX, CY, CZ), (Cl, Cm, Cn) as tuples of arrays; see ``aero_coefficients``."""
     cl = lift_coefficient(af, alpha, q_hat, de)
     cd = drag_coefficient(af, cl)
     ca, sa = jnp.cos(alpha), jnp.sin(alpha)
@@ -65,8 +102,40 @@ def aero_coefficients(
     c_pitch = af.cm0 + af.cm_alpha * alpha + af.cm_q * q_hat + af.cm_de * de
     c_yaw = (af.cn_beta * beta + af.cn_p * p_hat + af.cn_r * r_hat
              + af.cn_da * da + af.cn_dr * dr)
-    return (jnp.stack([cx, cy, cz], axis=-1),
-            jnp.stack([c_roll, c_pitch, c_yaw], axis=-1))
+    return (cx, cy, cz), (c_roll, c_pitch, c_yaw)
+
+
+def aero_coefficients(
+    af: Airframe, ad: AirData, rates_hat: jax.Array, surfaces: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """Body-axis force coefficients (CX, CY, CZ) and moment ones (Cl, Cm, Cn)."""
+    p_hat, q_hat, r_hat = rates_hat[..., 0], rates_hat[..., 1], rates_hat[..., 2]
+    de, da, dr = surfaces[..., 0], surfaces[..., 1], surfaces[..., 2]
+    force_c, moment_c = aero_coefficient_components(
+        af, ad.alpha, ad.beta, p_hat, q_hat, r_hat, de, da, dr)
+    return jnp.stack(force_c, axis=-1), jnp.stack(moment_c, axis=-1)
+
+
+def aero_force_moment_components(af: Airframe, air, rates, gust_roll_rate, surfaces):
+    """Component form of ``aero_forces_moments``.
+
+    ``air`` = (airspeed, alpha, beta), ``rates`` = (p, q, r) and ``surfaces`` =
+    (de, da, dr) are tuples of arrays; returns (force, moment) as 3-tuples.
+    """
+    airspeed, alpha, beta = air
+    p, q, r = rates
+    v_safe = jnp.maximum(airspeed, MIN_AIRSPEED_FOR_RATES)
+    half_span_over_v = af.span / (2.0 * v_safe)
+    p_hat = (p - gust_roll_rate) * half_span_over_v
+    q_hat = q * af.chord / (2.0 * v_safe)
+    r_hat = r * half_span_over_v
+    force_c, moment_c = aero_coefficient_components(
+        af, alpha, beta, p_hat, q_hat, r_hat, *surfaces)
+    qbar_s = 0.5 * af.air_density * airspeed**2 * af.wing_area
+    force = tuple(qbar_s * c for c in force_c)
+    lengths = (af.span, af.chord, af.span)
+    moment = tuple(qbar_s * c * ln for c, ln in zip(moment_c, lengths, strict=True))
+    return force, moment
 
 
 def aero_forces_moments(
@@ -82,19 +151,8 @@ def aero_forces_moments(
     spanwise updraft gradient; the roll-rate terms see p - p_g.
     """
     ad = air_data(vel_air_body)
-    v_safe = jnp.maximum(ad.airspeed, MIN_AIRSPEED_FOR_RATES)
-    half_span_over_v = af.span / (2.0 * v_safe)
-    rates_hat = jnp.stack(
-        [
-            (rates[..., 0] - gust_roll_rate) * half_span_over_v,
-            rates[..., 1] * af.chord / (2.0 * v_safe),
-            rates[..., 2] * half_span_over_v,
-        ],
-        axis=-1,
-    )
-    force_c, moment_c = aero_coefficients(af, ad, rates_hat, surfaces)
-    qbar_s = 0.5 * af.air_density * ad.airspeed**2 * af.wing_area
-    force = qbar_s[..., None] * force_c
-    lengths = jnp.stack([af.span, af.chord, af.span])
-    moment = qbar_s[..., None] * moment_c * lengths
-    return force, moment, ad
+    force, moment = aero_force_moment_components(
+        af, (ad.airspeed, ad.alpha, ad.beta),
+        (rates[..., 0], rates[..., 1], rates[..., 2]), gust_roll_rate,
+        (surfaces[..., 0], surfaces[..., 1], surfaces[..., 2]))
+    return jnp.stack(force, axis=-1), jnp.stack(moment, axis=-1), ad

@@ -5,12 +5,71 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from glider_jax.aerodynamics import air_data
+# The names the original module imported stay importable from here.
+from glider_jax.aerodynamics import air_data, air_data_components  # noqa: F401
 from glider_jax.airframe import Airframe
-from glider_jax.controller import attitude_control, attitude_errors, clamp_integral
-from glider_jax.dynamics import air_relative_velocity, flight_derivative
+from glider_jax.controller import (  # noqa: F401
+    attitude_control,
+    attitude_control_components,
+    attitude_errors,
+    clamp_integral,
+    integral_limits,
+)
+from glider_jax.dynamics import (  # noqa: F401
+    _flight_components,
+    _flight_from_components,
+    air_relative_velocity,
+    air_relative_velocity_components,
+    flight_derivative,
+    flight_derivative_components,
+)
 from glider_jax.integrate import rk4_step
-from glider_jax.state import FlightState
+from glider_jax.state import FlightState, dcm_from_trig, euler_trig
+
+
+def _closed_loop_derivative_components(af: Airframe, field, y, setpoints, t):
+    """d/dt of the 14-tuple (12 flight components, 2 integrals); setpoints a 2-tuple.
+
+    The one evaluation behind ``closed_loop_derivative`` and ``hold_setpoints``:
+    the Euler-angle sines and cosines, C_nb, the wind at the CG and the air data
+    are computed once and shared by the controller and the dynamics.
+    """
+    flight = y[:12]
+    theta_sp, phi_sp = setpoints
+    keep = _fusion_boundary(t)
+    trig = keep(euler_trig(*flight[6:9]))
+    c_nb = dcm_from_trig(trig)
+    vel_air = air_relative_velocity_components(field, c_nb, flight, t)
+    air = keep(air_data_components(*vel_air))
+    phi, theta = flight[6], flight[7]
+    de, da = attitude_control_components(
+        af, phi, theta, flight[9], flight[10], air[0], theta_sp, phi_sp, y[12], y[13],
+        cos_phi=trig[0])
+    surfaces = (*keep((de, da)), jnp.zeros_like(da))
+    d_flight = flight_derivative_components(
+        af, field, flight, surfaces, t, trig=trig, vel_air=vel_air, air=air,
+        c_nb=c_nb, boundary=keep)[0]
+    return keep((*d_flight, theta_sp - theta, phi_sp - phi))
+
+
+def _fusion_boundary(t):
+    """A function that divides a tuple of arrays by 1.0: exact, and a fusion hint.
+
+    XLA's CPU fusion counts sin, cos and the elementwise arithmetic as cheap and
+    re-evaluates them inside every fused kernel that consumes them, which costs
+    several-fold in a derivative this size. A division is "expensive", so XLA
+    computes it, and what feeds it, once per element and keeps the result. The 1.0
+    comes from ``(t == t) | (t != t)`` (true for every t, NaN included) so that XLA
+    cannot fold it away when t is traced; ``jax.lax.optimization_barrier`` does not
+    help, as XLA's CPU pipeline strips it before fusion.
+    """
+    t = jnp.asarray(t)
+    one = ((t == t) | (t != t)).astype(jnp.result_type(float))
+
+    def keep(values):
+        return tuple(v / one.astype(v.dtype) for v in values)
+
+    return keep
 
 
 def closed_loop_derivative(
@@ -22,12 +81,10 @@ def closed_loop_derivative(
     velocity) and the attitude and rates.
     """
     flight, integral = y
-    airspeed = air_data(air_relative_velocity(field, flight, t)).airspeed
-    surfaces = attitude_control(
-        af, flight.euler, flight.rates, airspeed, setpoints, integral
-    )
-    d_flight = flight_derivative(af, field, flight, surfaces, t)[0]
-    return d_flight, attitude_errors(flight.euler, setpoints)
+    d = _closed_loop_derivative_components(
+        af, field, (*_flight_components(flight), integral[..., 0], integral[..., 1]),
+        (setpoints[..., 0], setpoints[..., 1]), t)
+    return _flight_from_components(d[:12]), jnp.stack(d[12:], axis=-1)
 
 
 def hold_setpoints(
@@ -45,16 +102,24 @@ def hold_setpoints(
 
     The integrators are clamped after each step (anti-windup). Returns the flight
     state and the integrals at t0 + substeps * dt.
+
+    The loop carries the state as a tuple of 14 component arrays (not (..., 3)
+    vectors), so that under vmap every operation is a contiguous elementwise one.
     """
+    sp = (setpoints[..., 0], setpoints[..., 1])
+    lim_theta, lim_phi = integral_limits(af)
 
     def deriv(y, t):
-        return closed_loop_derivative(af, field, y, setpoints, t)
+        return _closed_loop_derivative_components(af, field, y, sp, t)
 
     def body(i, y):
-        f, integ = rk4_step(deriv, y, t0 + i * dt, dt)
-        return f, clamp_integral(af, integ)
+        y = rk4_step(deriv, y, t0 + i * dt, dt)
+        return (*y[:12], jnp.clip(y[12], -lim_theta, lim_theta),
+                jnp.clip(y[13], -lim_phi, lim_phi))
 
-    return jax.lax.fori_loop(0, substeps, body, (flight, integral))
+    y0 = (*_flight_components(flight), integral[..., 0], integral[..., 1])
+    y = jax.lax.fori_loop(0, substeps, body, y0)
+    return _flight_from_components(y[:12]), jnp.stack(y[12:], axis=-1)
 
 
 def zero_integral(like: jax.Array) -> jax.Array:

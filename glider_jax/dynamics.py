@@ -10,14 +10,29 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from glider_jax.aerodynamics import AirData, aero_forces_moments
+# aero_forces_moments, body_to_ned and euler_rates stay importable from here.
+from glider_jax.aerodynamics import (  # noqa: F401
+    AirData,
+    aero_force_moment_components,
+    aero_forces_moments,
+    air_data_components,
+)
 from glider_jax.airframe import Airframe
-from glider_jax.state import (
+from glider_jax.state import (  # noqa: F401
     FlightState,
     body_to_ned,
+    dcm_from_trig,
     euler_rates,
+    euler_rates_from_trig,
+    euler_trig,
+    rotate_components,
+    rotate_transpose_components,
 )
 from glider_jax.updraft import updraft_velocity
+
+
+def _unstack3(v: jax.Array):
+    return v[..., 0], v[..., 1], v[..., 2]
 
 
 def gravity_body(af: Airframe, euler: jax.Array) -> jax.Array:
@@ -29,10 +44,8 @@ def gravity_body(af: Airframe, euler: jax.Array) -> jax.Array:
     )
 
 
-def angular_acceleration(af: Airframe, rates: jax.Array, moment: jax.Array):
-    """d(p, q, r)/dt from I w_dot = M - w x (I w), with the Ixz product (eq. 2)."""
-    p, q, r = rates[..., 0], rates[..., 1], rates[..., 2]
-    lm, mm, nm = moment[..., 0], moment[..., 1], moment[..., 2]
+def angular_acceleration_components(af: Airframe, p, q, r, lm, mm, nm):
+    """(p_dot, q_dot, r_dot); the component form of ``angular_acceleration``."""
     ixx, iyy, izz, ixz = af.ixx, af.iyy, af.izz, af.ixz
     # Right-hand side M - w x (I w) for I = [[Ixx,0,-Ixz],[0,Iyy,0],[-Ixz,0,Izz]].
     h_x = ixx * p - ixz * r
@@ -45,7 +58,53 @@ def angular_acceleration(af: Airframe, rates: jax.Array, moment: jax.Array):
     p_dot = (izz * rhs_x + ixz * rhs_z) / det
     q_dot = rhs_y / iyy
     r_dot = (ixz * rhs_x + ixx * rhs_z) / det
-    return jnp.stack([p_dot, q_dot, r_dot], axis=-1)
+    return p_dot, q_dot, r_dot
+
+
+def angular_acceleration(af: Airframe, rates: jax.Array, moment: jax.Array):
+    """d(p, q, r)/dt from I w_dot = M - w x (I w), with the Ixz product (eq. 2)."""
+    return jnp.stack(
+        angular_acceleration_components(af, *_unstack3(rates), *_unstack3(moment)),
+        axis=-1,
+    )
+
+
+def rigid_body_derivative_components(af: Airframe, trig, y, force, moment, c_nb=None):
+    """Component form of ``rigid_body_derivative``.
+
+    ``y`` = (x, y, z, u, v, w, phi, theta, psi, p, q, r) as a 12-tuple of arrays,
+    ``trig`` its ``euler_trig`` (and ``c_nb`` its ``dcm_from_trig``, if the caller
+    has it); force and moment are 3-tuples. Returns the 12-tuple of derivatives.
+    """
+    _, _, _, u, v, w, _, _, _, p, q, r = y
+    if c_nb is None:
+        c_nb = dcm_from_trig(trig)
+    pos_dot = rotate_components(c_nb, u, v, w)
+    # Gravity in body axes is g times the last row of C_nb.
+    gx, gy, gz = (af.gravity * c for c in c_nb[2])
+    fx, fy, fz = force
+    vel_dot = (
+        fx / af.mass + gx - (q * w - r * v),
+        fy / af.mass + gy - (r * u - p * w),
+        fz / af.mass + gz - (p * v - q * u),
+    )
+    euler_dot = euler_rates_from_trig(trig, p, q, r)
+    rates_dot = angular_acceleration_components(af, p, q, r, *moment)
+    return (*pos_dot, *vel_dot, *euler_dot, *rates_dot)
+
+
+def _flight_components(state: FlightState):
+    return (*_unstack3(state.pos_ned), *_unstack3(state.vel_body),
+            *_unstack3(state.euler), *_unstack3(state.rates))
+
+
+def _flight_from_components(y) -> FlightState:
+    return FlightState(
+        pos_ned=jnp.stack(y[0:3], axis=-1),
+        vel_body=jnp.stack(y[3:6], axis=-1),
+        euler=jnp.stack(y[6:9], axis=-1),
+        rates=jnp.stack(y[9:12], axis=-1),
+    )
 
 
 def rigid_body_derivative(
@@ -55,46 +114,91 @@ def rigid_body_derivative(
 
     Gravity is added here; ``force_body`` is the aerodynamic force only.
     """
-    c_nb = body_to_ned(state.euler)
-    pos_dot = jnp.einsum("...ij,...j->...i", c_nb, state.vel_body)
-    omega, vel = state.rates, state.vel_body
-    vel_dot = (force_body / af.mass + gravity_body(af, state.euler)
-               - jnp.cross(omega, vel))
-    return FlightState(
-        pos_ned=pos_dot,
-        vel_body=vel_dot,
-        euler=euler_rates(state.euler, omega),
-        rates=angular_acceleration(af, omega, moment_body),
-    )
+    y = _flight_components(state)
+    return _flight_from_components(rigid_body_derivative_components(
+        af, euler_trig(*y[6:9]), y, _unstack3(force_body), _unstack3(moment_body)))
+
+
+def _wind_components(field, x, y, z, t):
+    return _unstack3(field.wind_ned(jnp.stack([x, y, z], axis=-1), t))
+
+
+def wingtip_position_components(af: Airframe, c_nb, x, y, z):
+    """(left, right) wingtip NED positions as 3-tuples, from C_nb in tuple form."""
+    half = tuple(0.5 * af.span * c_nb[i][1] for i in range(3))
+    left = (x - half[0], y - half[1], z - half[2])
+    right = (x + half[0], y + half[1], z + half[2])
+    return left, right
 
 
 def wingtip_positions(af: Airframe, state: FlightState) -> tuple[jax.Array, jax.Array]:
     """NED positions (m) of the left and right wingtips, at -+b/2 on body y."""
-    c_nb = body_to_ned(state.euler)
-    half_span_axis = 0.5 * af.span * c_nb[..., :, 1]
-    return state.pos_ned - half_span_axis, state.pos_ned + half_span_axis
+    c_nb = dcm_from_trig(euler_trig(*_unstack3(state.euler)))
+    left, right = wingtip_position_components(af, c_nb, *_unstack3(state.pos_ned))
+    return jnp.stack(left, axis=-1), jnp.stack(right, axis=-1)
+
+
+def wingtip_updraft_difference_components(af: Airframe, field, c_nb, x, y, z, t):
+    """tau = V_wl - V_wr (m/s) from the position components and C_nb tuple form."""
+    left, right = wingtip_position_components(af, c_nb, x, y, z)
+    return (updraft_velocity(field, jnp.stack(left, axis=-1), t)
+            - updraft_velocity(field, jnp.stack(right, axis=-1), t))
 
 
 def wingtip_updraft_difference(
     af: Airframe, field, state: FlightState, t: jax.Array
 ) -> jax.Array:
     """tau = V_wl - V_wr (m/s): updraft at the left wingtip minus the right (eq. 13)."""
-    left, right = wingtip_positions(af, state)
-    return updraft_velocity(field, left, t) - updraft_velocity(field, right, t)
+    c_nb = dcm_from_trig(euler_trig(*_unstack3(state.euler)))
+    return wingtip_updraft_difference_components(
+        af, field, c_nb, *_unstack3(state.pos_ned), t)
+
+
+def air_relative_velocity_components(field, c_nb, y, t):
+    """(u, v, w) air-relative in body axes from the 12-tuple state and C_nb tuples."""
+    wind_body = rotate_transpose_components(c_nb, *_wind_components(field, *y[0:3], t))
+    return y[3] - wind_body[0], y[4] - wind_body[1], y[5] - wind_body[2]
 
 
 def air_relative_velocity(field, state: FlightState, t: jax.Array) -> jax.Array:
     """Air-relative velocity in body axes (..., 3): ground velocity minus wind."""
-    wind_ned = field.wind_ned(state.pos_ned, t)
-    wind_body = jnp.einsum("...ji,...j->...i", body_to_ned(state.euler), wind_ned)
-    return state.vel_body - wind_body
+    y = _flight_components(state)
+    c_nb = dcm_from_trig(euler_trig(*y[6:9]))
+    return jnp.stack(air_relative_velocity_components(field, c_nb, y, t), axis=-1)
+
+
+def flight_derivative_components(af: Airframe, field, y, surfaces, t, trig=None,
+                                 vel_air=None, air=None, c_nb=None, boundary=None):
+    """Component form of ``flight_derivative``: (12-tuple derivative, air, force).
+
+    ``y`` is the 12-tuple state, ``surfaces`` = (de, da, dr); ``euler_trig``, C_nb
+    (``dcm_from_trig``), the air-relative velocity and the air data (airspeed,
+    alpha, beta) may be passed when the caller has them already. ``air`` and
+    ``force`` are 3-tuples. ``boundary``, if given, is applied to the force and
+    moment tuples (see ``closed_loop``: an exact no-op that steers XLA's fusion).
+    """
+    if trig is None:
+        trig = euler_trig(*y[6:9])
+    if c_nb is None:
+        c_nb = dcm_from_trig(trig)
+    if vel_air is None:
+        vel_air = air_relative_velocity_components(field, c_nb, y, t)
+    if air is None:
+        air = air_data_components(*vel_air)
+    gust_p = wingtip_updraft_difference_components(af, field, c_nb, *y[0:3], t
+                                                   ) / af.span
+    force, moment = aero_force_moment_components(af, air, y[9:12], gust_p, surfaces)
+    if boundary is not None:
+        force, moment = boundary(force), boundary(moment)
+    return (rigid_body_derivative_components(af, trig, y, force, moment, c_nb=c_nb),
+            air, force)
 
 
 def flight_derivative(
     af: Airframe, field, state: FlightState, surfaces: jax.Array, t: jax.Array
 ) -> tuple[FlightState, AirData, jax.Array]:
     """State derivative in a wind field, with the air data and aero force (N)."""
-    vel_air = air_relative_velocity(field, state, t)
-    gust_p = wingtip_updraft_difference(af, field, state, t) / af.span
-    force, moment, ad = aero_forces_moments(af, vel_air, state.rates, gust_p, surfaces)
-    return rigid_body_derivative(af, state, force, moment), ad, force
+    d, air, force = flight_derivative_components(
+        af, field, _flight_components(state), _unstack3(surfaces), t)
+    ad = AirData(airspeed=air[0], alpha=air[1], beta=air[2])
+    return _flight_from_components(d), ad, jnp.stack(force, axis=-1)

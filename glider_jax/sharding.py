@@ -1,0 +1,112 @@
+"""Spread a batch of gliders over the local devices (one mesh axis, "batch").
+
+XLA runs one computation's elementwise loops on one core, so a batch of gliders on
+a single CPU device uses one core however many there are. Splitting the host into
+one XLA device per core and sharding the batch axis over them runs the shards in
+parallel. On a CPU host::
+
+    import os
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    # ... only then import jax (or at least before its first computation)
+
+    from glider_jax.sharding import batch_mesh, shard_batch
+    mesh = batch_mesh()                      # all local devices, axis "batch"
+    obs, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
+    obs, state = shard_batch((obs, state), mesh)
+    # jit(vmap(env.step)) on sharded inputs runs each shard on its own device;
+    # the gliders are independent, so XLA inserts no communication.
+
+``force_host_device_count`` sets the flag for you when JAX's backends are not yet
+up. On a GPU or TPU host ``batch_mesh()`` simply spans the accelerators.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+#: Name of the mesh axis the batch is split along.
+BATCH_AXIS = "batch"
+
+_COUNT_FLAG = "--xla_force_host_platform_device_count"
+
+
+def force_host_device_count(count: int | None = None) -> int:
+    """Ask XLA for ``count`` CPU devices (default: one per available core).
+
+    Edits ``XLA_FLAGS``, so it works only before JAX creates its backends (before
+    the first ``jax.devices()`` or computation); raises RuntimeError after that
+    unless the CPU already has ``count`` devices. Returns ``count``.
+    """
+    if count is None:
+        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
+            else (os.cpu_count() or 1)
+    count = int(count)
+    if count < 1:
+        raise ValueError(f"count = {count}: the allowed values are whole numbers >= 1")
+    from jax._src import xla_bridge
+
+    if xla_bridge.backends_are_initialized():
+        have = len(jax.devices("cpu"))
+        if have == count:
+            return count
+        raise RuntimeError(
+            f"JAX's backends are already initialised with {have} CPU device(s); set "
+            f"XLA_FLAGS={_COUNT_FLAG}={count} before the first JAX computation"
+        )
+    flags = re.sub(rf"{_COUNT_FLAG}=\S+", "", os.environ.get("XLA_FLAGS", ""))
+    os.environ["XLA_FLAGS"] = f"{flags} {_COUNT_FLAG}={count}".strip()
+    return count
+
+
+def batch_mesh(devices=None, axis_name: str = BATCH_AXIS) -> Mesh:
+    """A 1-D mesh over ``devices`` (default: the default backend's local devices)."""
+    devices = jax.local_devices() if devices is None else list(devices)
+    if not devices:
+        raise ValueError("batch_mesh needs at least one device")
+    return Mesh(np.asarray(devices), (axis_name,))
+
+
+def batch_sharding(mesh: Mesh, axis_name: str = BATCH_AXIS) -> NamedSharding:
+    """Leading axis split over ``axis_name``, the other axes whole."""
+    return NamedSharding(mesh, PartitionSpec(axis_name))
+
+
+def replicated(mesh: Mesh) -> NamedSharding:
+    """Every device holds the whole array (for parameters shared by the batch)."""
+    return NamedSharding(mesh, PartitionSpec())
+
+
+def shard_batch(tree, mesh: Mesh, axis_name: str = BATCH_AXIS):
+    """Place every array leaf of ``tree`` with its leading (batch) axis split over
+    the mesh; 0-d leaves are replicated.
+
+    Raises ValueError naming the leaf when a leading axis does not divide evenly
+    (pad the batch to a multiple of ``mesh.shape[axis_name]``).
+    """
+    n = mesh.shape[axis_name]
+    split, whole = batch_sharding(mesh, axis_name), replicated(mesh)
+
+    def place(path, leaf):
+        arr = leaf if isinstance(leaf, jax.Array) else np.asarray(leaf)
+        if arr.ndim == 0:
+            return jax.device_put(arr, whole)
+        if arr.shape[0] % n:
+            raise ValueError(
+                f"leaf {jax.tree_util.keystr(path) or '<root>'} has leading axis "
+                f"{arr.shape[0]}, which does not split over {n} devices: the "
+                f"allowed sizes are multiples of {n}"
+            )
+        return jax.device_put(arr, split)
+
+    return jax.tree_util.tree_map_with_path(place, tree)
+
+
+def replicate(tree, mesh: Mesh):
+    """Place every array leaf of ``tree`` whole on every device of the mesh."""
+    whole = replicated(mesh)
+    return jax.tree.map(lambda leaf: jax.device_put(leaf, whole), tree)
