@@ -15,8 +15,6 @@ import sys
 import time
 from pathlib import Path
 
-from sweeps.distributed import use_all_cpu_cores
-
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2
@@ -80,6 +78,8 @@ def cmd_paper(args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from sweeps.distributed import use_all_cpu_cores
+
     use_all_cpu_cores()
     args = build_parser().parse_args(argv)
     from sweeps.rundir import UsageError

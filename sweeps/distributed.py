@@ -1,54 +1,58 @@
-"""Scale-out: the agents' batch axis sharded over every local (or global) device.
+"""Scale-out: the agents' batch axis sharded over every device of the run.
 
-On a CPU, ``use_all_cpu_cores()`` must run before JAX is imported: XLA runs one
-compiled loop on one core, so one host device per core lets the two halves of a
-batch run in parallel. ``initialize_multihost()`` wraps jax.distributed for runs
-over several hosts (each host then shards its part of the global batch).
+Built on glider_jax.sharding (one XLA CPU device per core, a 1-D mesh,
+NamedSharding). ``use_all_cpu_cores()`` must run before JAX's first computation.
+``initialize_multihost()`` wraps jax.distributed for runs over several hosts.
 """
 
 from __future__ import annotations
 
-import os
-import sys
+import jax
+import numpy as np
 
-FLAG = "--xla_force_host_platform_device_count"
+from glider_jax.sharding import batch_mesh, batch_sharding, force_host_device_count
+
+AGENT_AXIS = "agents"
 
 
-def use_all_cpu_cores(count: int | None = None) -> None:
-    """Ask XLA for one CPU device per core (no-op once JAX is imported or set)."""
-    if "jax" in sys.modules or FLAG in os.environ.get("XLA_FLAGS", ""):
-        return
-    n = count or len(os.sched_getaffinity(0))
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {FLAG}={n}".strip()
+def use_all_cpu_cores() -> None:
+    """Ask XLA for one CPU device per core; a no-op once JAX's backends are up."""
+    try:
+        force_host_device_count()
+    except RuntimeError:
+        pass
 
 
 def initialize_multihost() -> None:
     """jax.distributed.initialize() from the environment (coordinator address,
     process count and id: JAX_COORDINATOR_ADDRESS etc., or a cluster manager)."""
-    import jax
-
     jax.distributed.initialize()
 
 
 def agent_mesh(n_agents: int):
-    """A 1-D mesh named 'agents' over the most devices that divide ``n_agents``."""
-    import jax
-    import numpy as np
-
+    """A 1-D mesh named 'agents' over the most devices that divide ``n_agents``
+    (all global devices when the run spans several hosts)."""
     devices = jax.devices()
     n = max(d for d in range(1, len(devices) + 1) if n_agents % d == 0)
-    return jax.sharding.Mesh(np.asarray(devices[:n]), ("agents",))
+    return batch_mesh(devices[:n], AGENT_AXIS)
 
 
 def agent_sharding(mesh):
     """Shard the leading (agent) axis of every leaf over the mesh."""
-    import jax
-
-    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("agents"))
+    return batch_sharding(mesh, AGENT_AXIS)
 
 
 def shard_agents(tree, sharding):
-    """Place a pytree whose leaves lead with the agent axis onto the sharding."""
-    import jax
+    """Place a pytree whose leaves lead with the agent axis onto the sharding.
 
-    return jax.device_put(tree, sharding)
+    Every process holds the whole (small) tree, as the study builds it from the
+    same spec everywhere, so each fills its own shards: this also works when the
+    mesh spans several hosts.
+    """
+
+    def place(x):
+        host = np.asarray(x)
+        return jax.make_array_from_callback(host.shape, sharding,
+                                            lambda index: host[index])
+
+    return jax.tree.map(place, tree)

@@ -82,10 +82,10 @@ class StudySpec:
 
 PRESETS: dict[str, StudySpec] = {
     # The paper's scale: 3 S0 seeds + 9 combos x 3 starts x 3 seeds = 84 agents.
-    "paper": StudySpec("paper", total_steps=60_000, chunk_steps=5_000, s0_seeds=3,
+    "paper": StudySpec("paper", total_steps=30_000, chunk_steps=5_000, s0_seeds=3,
                        s4_seeds=3),
     # A first look in a few minutes: the same 84 agents, much shorter training.
-    "quick": StudySpec("quick", total_steps=6_000, chunk_steps=2_000, s0_seeds=3,
+    "quick": StudySpec("quick", total_steps=3_000, chunk_steps=1_000, s0_seeds=3,
                        s4_seeds=3, log_interval=500),
     # For the end-to-end tests: a handful of agents, a few chunks.
     "tiny": StudySpec("tiny", total_steps=600, chunk_steps=200, s0_seeds=2,

@@ -1,0 +1,81 @@
+"""Slow end-to-end checks in subprocesses: a killed run resumes to the same
+results, and the agent-sharded run equals the unsharded one."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sweeps.results import read_csv
+
+pytestmark = pytest.mark.slow
+
+SWEEP = [sys.executable, "-m", "sweeps", "paper", "--preset", "tiny"]
+
+
+def _wait_for(path: Path, proc: subprocess.Popen, timeout: float = 900) -> None:
+    t0 = time.monotonic()
+    while not path.exists():
+        assert proc.poll() is None, "the run ended before its first checkpoint"
+        assert time.monotonic() - t0 < timeout, f"no {path} after {timeout} s"
+        time.sleep(0.2)
+
+
+def test_killed_run_resumes_to_the_same_results(tmp_path):
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    subprocess.run([*SWEEP, "--out", str(whole)], check=True, capture_output=True)
+    proc = subprocess.Popen([*SWEEP, "--out", str(killed)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait_for(killed / "checkpoints" / "chunk_0000", proc)
+    proc.send_signal(signal.SIGKILL)  # no clean-up: a real kill between chunks
+    proc.wait()
+    assert not (killed / "results.csv").exists()
+    again = subprocess.run([*SWEEP[:3], "paper", "--resume", str(killed)],
+                           capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr[-2000:]
+    got = read_csv(killed / "results.csv")
+    want = read_csv(whole / "results.csv")
+    assert [r["R"] for r in got] == [r["R"] for r in want]
+    assert [r["cues_live"] for r in got] == [r["cues_live"] for r in want]
+
+
+TRAIN_SCRIPT = """
+import sys, jax, numpy as np
+from sweeps.spec import preset
+from sweeps.training import BatchTrainer
+trainer = BatchTrainer(preset("tiny"))
+state, _ = trainer.chunk(trainer.init())  # warm-up and the first 50 updates
+print(len(trainer.mesh.devices.flat))
+leaves = jax.tree.leaves((state.actor, state.critic))
+np.savez(sys.argv[1], *[np.asarray(x) for x in leaves])
+"""
+
+
+def _train(devices: int, out: Path) -> int:
+    env = dict(os.environ,
+               XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}")
+    done = subprocess.run([sys.executable, "-c", TRAIN_SCRIPT, str(out)], env=env,
+                          check=True, capture_output=True, text=True)
+    return int(done.stdout.strip().splitlines()[-1])
+
+
+def test_sharded_training_equals_unsharded(tmp_path):
+    """Same agents on 4 devices and on 1, through the first chunk. Not bitwise:
+    XLA vectorises a 1-agent shard and a 4-agent batch differently, and float32
+    rounding differences then grow through training, so the check is the first
+    chunk's 50 updates at a float32-level tolerance."""
+    assert _train(4, tmp_path / "sharded.npz") == 4
+    assert _train(1, tmp_path / "single.npz") == 1
+    sharded, single = np.load(tmp_path / "sharded.npz"), np.load(tmp_path /
+                                                               "single.npz")
+    assert sharded.files == single.files
+    for name in sharded.files:
+        np.testing.assert_allclose(sharded[name], single[name], rtol=1e-4,
+                                   atol=1e-5)
