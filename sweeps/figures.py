@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sweeps.spec import EVAL_STARTS  # noqa: E402
+from sweeps.spec import EVAL_STARTS, S4_COMBOS  # noqa: E402
 from sweeps.training import load_metrics  # noqa: E402
 
 FIGURES = "figures"
@@ -96,7 +96,9 @@ def fig14_attitude(traj, folder: Path) -> None:
 def fig16_retrained(summary: dict, folder: Path) -> None:
     """Grouped bars: mean R over the eight starts per combo and training start."""
     groups = summary["s4_groups"]
-    combos = list(dict.fromkeys(k.split("@")[0] for k in groups))
+    order = ["+".join(c) for c in S4_COMBOS]
+    combos = sorted(dict.fromkeys(k.split("@")[0] for k in groups),
+                    key=lambda c: order.index(c) if c in order else len(order))
     starts = list(dict.fromkeys(k.split("@")[1] for k in groups))
     width = 0.8 / max(len(starts), 1)
     fig, ax = plt.subplots(figsize=(10, 4))
@@ -126,6 +128,30 @@ def fig17_trajectories(summary: dict, traj, folder: Path) -> None:
     _save(fig, folder, "fig17_trajectories.png")
 
 
+def fig_yardsticks(run_path: Path, traj, folder: Path) -> None:
+    """Top views from two starts: the optimum (B2), the best all-cue agent and
+    the classical pilot (B3)."""
+    opt_file = run_path / "optimum" / "optimum_trajectories.npz"
+    opt = dict(np.load(opt_file)) if opt_file.is_file() else None
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    for ax, s in zip(axes, (0, 4), strict=True):
+        start = EVAL_STARTS[s]
+        p = _valid(traj, "reference_pos_ned", _ref(traj, s))
+        ax.plot(p[:, 1], p[:, 0], label="best all-cue agent")
+        b = int(np.flatnonzero(traj["b3_start"] == s)[0])
+        q = _valid(traj, "b3_pos_ned", b)
+        ax.plot(q[:, 1], q[:, 0], label="classical pilot (B3)")
+        if opt is not None:
+            i = int(np.argmin(np.abs(opt["start_xy"] - start).sum(axis=1)))
+            o = opt["pos_ned"][i]
+            ax.plot(o[:, 1], o[:, 0], "k--", lw=1, label="optimum (B2)")
+        ax.plot(0, 0, "r+", ms=12)
+        ax.set(title=f"start {start[0]:.0f}, {start[1]:.0f} m", xlabel="y east (m)",
+               ylabel="x north (m)", aspect="equal")
+        ax.legend(fontsize=8)
+    _save(fig, folder, "fig_yardsticks.png")
+
+
 def training_curves(run_path: Path, folder: Path) -> None:
     metrics = load_metrics(run_path)
     meta = json.loads((run_path / "agents" / "agents.json").read_text())
@@ -153,5 +179,6 @@ def make_all(run_path: Path) -> list[Path]:
     fig14_attitude(traj, folder)
     fig16_retrained(summary, folder)
     fig17_trajectories(summary, traj, folder)
+    fig_yardsticks(run_path, traj, folder)
     training_curves(run_path, folder)
     return sorted(folder.glob("*.png"))

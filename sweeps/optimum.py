@@ -23,11 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from sweeps.spec import EVAL_STARTS
+
 #: STUDY.md, "The eight evaluation starts (Fig. 6)": north, east in m.
-EVALUATION_STARTS: tuple[tuple[float, float], ...] = (
-    (-50.0, -50.0), (0.0, -70.7), (50.0, -50.0), (70.7, 0.0),
-    (50.0, 50.0), (0.0, 70.7), (-50.0, 50.0), (-70.7, 0.0),
-)
+EVALUATION_STARTS = EVAL_STARTS
 CSV_NAME = "optimum.csv"
 TRAJECTORIES_NAME = "optimum_trajectories.npz"
 COLUMNS = ("start_x", "start_y", "R", "steps", "init_R", "pitch_deg", "roll_deg")

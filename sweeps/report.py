@@ -8,7 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from sweeps import paper_reference as paper
+from sweeps.optimum import CSV_NAME
+from sweeps.results import read_csv
 from sweeps.rundir import atomic_write_text
+from sweeps.spec import EVAL_STARTS
 
 
 def _table5(summary: dict) -> list[str]:
@@ -60,11 +63,52 @@ def _verdicts(summary: dict) -> list[str]:
     return out
 
 
+def optimum_by_start(run_path: Path) -> np.ndarray:
+    """B2's R per evaluation start (8,), NaN where it was not computed."""
+    out = np.full(len(EVAL_STARTS), np.nan)
+    path = run_path / "optimum" / CSV_NAME
+    if path.is_file():
+        for row in read_csv(path):
+            for i, (x, y) in enumerate(EVAL_STARTS):
+                dx, dy = float(row["start_x"]) - x, float(row["start_y"]) - y
+                if abs(dx) + abs(dy) < 1e-3:
+                    out[i] = float(row["R"])
+    return out
+
+
+def _yardsticks(summary: dict, optimum: np.ndarray) -> list[str]:
+    agent = np.asarray(summary["baseline_all_live"], float)
+    pilot = np.asarray(summary["classical_pilot"], float)
+    lines = ["| start (m) | optimum R | all-cue agent R | fraction | classical pilot R"
+             " | fraction |", "|---|---:|---:|---:|---:|---:|"]
+    for i, (x, y) in enumerate(EVAL_STARTS):
+        if np.isnan(agent[i]):
+            continue
+        lines.append(f"| ({x:.1f}, {y:.1f}) | {optimum[i]:.0f} | {agent[i]:.0f} | "
+                     f"{agent[i] / optimum[i]:.2f} | {pilot[i]:.0f} | "
+                     f"{pilot[i] / optimum[i]:.2f} |")
+    lines.append(f"| mean | {np.nanmean(optimum):.0f} | {np.nanmean(agent):.0f} | "
+                 f"{np.nanmean(agent / optimum):.2f} | {np.nanmean(pilot):.0f} | "
+                 f"{np.nanmean(pilot / optimum):.2f} |")
+    return lines
+
+
+def _s4_fraction(summary: dict, optimum: np.ndarray) -> dict[str, float]:
+    """Mean over training starts of the best seed's mean R / optimum."""
+    by: dict[str, list[float]] = {}
+    for key, g in summary["s4_groups"].items():
+        frac = np.nanmean(np.asarray(g["best_R"], float) / optimum)
+        by.setdefault(key.split("@")[0], []).append(frac)
+    return {k: float(np.mean(v)) for k, v in by.items()}
+
+
 def write_report(run_path: Path) -> Path:
     """Write run_path/report.md from results.json and the manifest."""
     summary = json.loads((run_path / "results.json").read_text())["summary"]
     manifest = json.loads((run_path / "manifest.json").read_text())
     s4 = _s4_by_combo(summary)
+    optimum = optimum_by_start(run_path)
+    s4_frac = _s4_fraction(summary, optimum)
     lines = [
         f"# Study report ({manifest['spec']['preset']} preset)", "",
         f"git {manifest['git_revision']}; devices {manifest.get('devices')}; "
@@ -74,13 +118,22 @@ def write_report(run_path: Path) -> Path:
         *_table5(summary), "",
         "## Fig. 16: retrained combinations (S4), best seed per training start,",
         "mean over the eight starts and the three training starts", "",
-        "| rank | ours | mean R (J/kg) | paper's order |", "|---:|---|---:|---|",
+        "| rank | ours | mean R (J/kg) | R / optimum | paper's order |",
+        "|---:|---|---:|---:|---|",
     ]
     ranked = sorted(s4.items(), key=lambda kv: -kv[1])
     for i, (k, v) in enumerate(ranked):
         theirs = paper.S4_RANKING_TOP[i] if i < len(paper.S4_RANKING_TOP) else ""
-        lines.append(f"| {i + 1} | {k} | {v:.0f} | {theirs} |")
-    lines += ["", "## Where we agree and where we differ", "", *_verdicts(summary),
+        lines.append(f"| {i + 1} | {k} | {v:.0f} | {s4_frac[k]:.2f} | {theirs} |")
+    lines += ["", "## Yardsticks: the optimum (B2) and a classical pilot (B3)", "",
+              "R in J/kg per evaluation start; fraction = R / optimum at that "
+              "start. The optimum is the best R that gradient ascent on the 100 "
+              "setpoints finds (run/optimum/): a lower bound on what the glider "
+              "can reach, as tight as the preset's restarts and iterations allow. "
+              "The pilot is glider_jax.thermalling (ArduPilot's EKF and circling, "
+              "measured inputs only).", "",
+              *_yardsticks(summary, optimum), "",
+              "## Where we agree and where we differ", "", *_verdicts(summary),
               "", "Figures: figures/*.png; every rollout: results.csv.", ""]
     path = run_path / "report.md"
     atomic_write_text(path, "\n".join(lines))

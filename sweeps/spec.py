@@ -65,6 +65,11 @@ class StudySpec:
     #: Indices into EVAL_STARTS that are flown (all eight unless a test preset
     #: trims them; 0 and 4 are needed by Fig. 14).
     eval_starts: tuple[int, ...] = tuple(range(len(EVAL_STARTS)))
+    #: B2, the optimum per start: restarts and Adam iterations (coarse, fine;
+    #: None = glider_jax.optimal's defaults).
+    optimum_restarts: int = 32
+    optimum_iterations: int | None = None
+    optimum_fine_iterations: int | None = None
 
     def agents(self) -> list[AgentSpec]:
         """S0's seeds first, then S4's combos x training starts x seeds."""
@@ -86,12 +91,15 @@ PRESETS: dict[str, StudySpec] = {
                        s4_seeds=3),
     # A first look in a few minutes: the same 84 agents, much shorter training.
     "quick": StudySpec("quick", total_steps=3_000, chunk_steps=1_000, s0_seeds=3,
-                       s4_seeds=3, log_interval=500),
+                       s4_seeds=3, log_interval=500, optimum_restarts=8,
+                       optimum_iterations=40, optimum_fine_iterations=10),
     # For the end-to-end tests: a handful of agents, a few chunks.
     "tiny": StudySpec("tiny", total_steps=600, chunk_steps=200, s0_seeds=2,
                       s4_seeds=1, hidden=(16, 16), log_interval=100,
                       s4_combos=(("tau",), ("tau", "V_w")),
-                      s4_train_starts=((-50.0, -50.0),), eval_starts=(0, 4)),
+                      s4_train_starts=((-50.0, -50.0),), eval_starts=(0, 4),
+                      optimum_restarts=1, optimum_iterations=2,
+                      optimum_fine_iterations=1),
 }
 
 

@@ -1,7 +1,8 @@
-"""The paper's study end to end: train (S0 + S4), fly (S0-S4), plot, report.
+"""The paper's study end to end: train (S0 + S4), fly (S0-S4, B3), bound (B2),
+plot, report.
 
 Stages, each recorded in the manifest when finished, so a resumed run redoes none:
-train (chunked, checkpointed), evaluate, figures, report.
+train (chunked, checkpointed), evaluate, optimum, figures, report.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from sweeps.training import BatchTrainer, train_all
 from sweeps.trees import stack_trees
 
 AGENTS = "agents"
+OPTIMUM = "optimum"
 TRAJECTORY_KEYS = ("pos_ned", "airspeed", "euler", "setpoints", "altitude")
 
 
@@ -143,6 +145,19 @@ def summaries(all_rows: list[dict]) -> dict:
     }
 
 
+def _optimum_stage(run: RunDir, spec: StudySpec) -> None:
+    """B2: the reachable bound from each evaluation start (run/optimum/)."""
+    from sweeps.optimum import CSV_NAME, run_optimum
+
+    folder = run.path / OPTIMUM
+    if (folder / CSV_NAME).is_file():  # written by an attempt killed after it
+        return
+    run_optimum(folder, restarts=spec.optimum_restarts,
+                iterations=spec.optimum_iterations,
+                fine_iterations=spec.optimum_fine_iterations, key_seed=spec.seed,
+                starts=[EVAL_STARTS[s] for s in spec.eval_starts])
+
+
 def run_paper(run: RunDir, spec: StudySpec, on_chunk=None) -> None:
     """Run (or continue) every stage of the study in ``run``'s folder."""
     import jax as _jax
@@ -153,6 +168,10 @@ def run_paper(run: RunDir, spec: StudySpec, on_chunk=None) -> None:
         _train_stage(run, BatchTrainer(spec), on_chunk)
     if not run.done("evaluate"):
         _evaluate_stage(run, spec)
+    if not run.done("optimum"):
+        t0 = time.perf_counter()
+        _optimum_stage(run, spec)
+        run.finish("optimum", time.perf_counter() - t0)
     if not run.done("figures"):
         t0 = time.perf_counter()
         figures.make_all(Path(run.path))

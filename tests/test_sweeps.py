@@ -18,7 +18,7 @@ from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, preset
 
 FIGURES = ("fig07_reference_flight", "fig08_missing_cue", "fig10_single_cue",
            "fig12_tau_pairs", "fig13_aw_pairs", "fig14_attitude", "fig16_retrained",
-           "fig17_trajectories", "training_curves")
+           "fig17_trajectories", "fig_yardsticks", "training_curves")
 
 
 @pytest.fixture(scope="module")
@@ -30,14 +30,16 @@ def tiny_run(tmp_path_factory):
 
 def test_every_output_exists_and_parses(tiny_run):
     manifest = json.loads((tiny_run / "manifest.json").read_text())
-    assert manifest["stages_done"] == ["train", "evaluate", "figures", "report"]
+    assert manifest["stages_done"] == ["train", "evaluate", "optimum", "figures",
+                                       "report"]
     for key in ("versions", "git_revision", "spec", "stage_seconds"):
         assert manifest[key]
     rows = read_csv(tiny_run / "results.csv")
     spec = preset("tiny")
     n_agents = len(spec.agents())
     n_starts, n_k = len(spec.eval_starts), len(FIXED_CHOICES)
-    expected = n_agents * n_starts + n_starts * n_k * (12 + 13 + 21)
+    expected = (n_agents * n_starts + n_starts * n_k * (12 + 13 + 21)
+                + n_starts)  # the classical pilot (B3)
     assert len(rows) == expected
     assert all(np.isfinite(r["R"]) for r in rows)
     summary = json.loads((tiny_run / "results.json").read_text())["summary"]
@@ -49,6 +51,9 @@ def test_every_output_exists_and_parses(tiny_run):
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
     report = (tiny_run / "report.md").read_text()
     assert "| tau+V_w |" in report and "paper" in report
+    assert "classical pilot" in report and "R / optimum" in report
+    opt = read_csv(tiny_run / "optimum" / "optimum.csv")
+    assert len(opt) == n_starts and all(np.isfinite(r["R"]) for r in opt)
 
 
 def test_candidates_are_statistics_of_the_reference_flight(tiny_run):
