@@ -41,10 +41,10 @@ def read_csv(path: Path) -> list[dict]:
     out = []
     with path.open() as f:
         for row in csv.DictReader(f):
-            for k in ints & row.keys():
-                row[k] = int(row[k])
+            for k in ints & row.keys():  # empty: not applicable (e.g. B3's seed)
+                row[k] = int(row[k]) if row[k] != "" else None
             for k in floats & row.keys():
-                row[k] = float(row[k])
+                row[k] = float(row[k]) if row[k] != "" else None
             for k in flags & row.keys():
                 row[k] = row[k] == "True"
             out.append(row)
