@@ -60,6 +60,11 @@ def buffer_sample(buf: ReplayBuffer, key: jax.Array, batch_size: int) -> dict:
     """`batch_size` transitions drawn uniformly (with replacement) from the filled
     part of the buffer."""
     idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
+    return buffer_gather(buf, idx)
+
+
+def buffer_gather(buf: ReplayBuffer, idx: jax.Array) -> dict:
+    """The transitions at indices `idx` (any shape) as a dict of arrays."""
     return {
         "obs": buf.obs[idx],
         "action": buf.action[idx],

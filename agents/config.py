@@ -38,7 +38,9 @@ class TD3Config:
     update), actor_hidden / critic_hidden (MLP widths), normalize_obs (scale
     observations by the observation space's finite bounds), obs_dim / action_dim
     (None = take from the env; set, they must match it), log_interval (env steps
-    per metrics row).
+    per metrics row), matmul_dtype ("float32" or "bfloat16": the operand type of
+    the networks' matmuls; params, Adam states, accumulation and everything
+    else stay float32).
     """
 
     learning_rate: float = 3e-4
@@ -59,6 +61,7 @@ class TD3Config:
     obs_dim: int | None = _static(None)
     action_dim: int | None = _static(None)
     log_interval: int = _static(1000)
+    matmul_dtype: str = _static("float32")
 
     @property
     def warmup_steps(self) -> int:

@@ -8,10 +8,27 @@ The twin critic is one module with stacked parameters (leading axis 2, via
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import partial
 
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+
+MATMUL_DTYPES = {"float32": jnp.float32, "bfloat16": jnp.bfloat16}
+
+
+def _dense(width: int, matmul_dtype: str) -> nn.Dense:
+    """A Dense layer with float32 params whose matmul operands are matmul_dtype.
+
+    With "bfloat16" the inputs and kernel are rounded to bf16 for the dot, which
+    accumulates and returns float32 (so bias, ReLU, tanh and losses stay float32).
+    """
+    if matmul_dtype == "float32":
+        return nn.Dense(width)
+    return nn.Dense(width, dtype=MATMUL_DTYPES[matmul_dtype],
+                    param_dtype=jnp.float32,
+                    dot_general=partial(jax.lax.dot_general,
+                                        preferred_element_type=jnp.float32))
 
 
 class MLP(nn.Module):
@@ -19,12 +36,13 @@ class MLP(nn.Module):
 
     hidden: Sequence[int]
     out: int
+    matmul_dtype: str = "float32"
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         for width in self.hidden:
-            x = nn.relu(nn.Dense(width)(x))
-        return nn.Dense(self.out)(x)
+            x = nn.relu(_dense(width, self.matmul_dtype)(x).astype(jnp.float32))
+        return _dense(self.out, self.matmul_dtype)(x).astype(jnp.float32)
 
 
 class Actor(nn.Module):
@@ -32,21 +50,23 @@ class Actor(nn.Module):
 
     hidden: Sequence[int]
     action_dim: int
+    matmul_dtype: str = "float32"
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        return jnp.tanh(MLP(self.hidden, self.action_dim)(obs))
+        return jnp.tanh(MLP(self.hidden, self.action_dim, self.matmul_dtype)(obs))
 
 
 class Critic(nn.Module):
     """One Q head: (obs (..., obs_dim), action (..., act_dim)) -> Q (...)."""
 
     hidden: Sequence[int]
+    matmul_dtype: str = "float32"
 
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
         x = jnp.concatenate([obs, action], axis=-1)
-        return MLP(self.hidden, 1)(x)[..., 0]
+        return MLP(self.hidden, 1, self.matmul_dtype)(x)[..., 0]
 
 
 TwinCritic = nn.vmap(

@@ -44,9 +44,10 @@ class Nets:
     """The flax modules and optimisers of one configuration."""
 
     def __init__(self, config: TD3Config, action_dim: int):
-        self.actor = Actor(config.actor_hidden, action_dim)
-        self.critic = TwinCritic(config.critic_hidden)
-        self.q1 = Critic(config.critic_hidden)
+        dt = config.matmul_dtype
+        self.actor = Actor(config.actor_hidden, action_dim, dt)
+        self.critic = TwinCritic(config.critic_hidden, dt)
+        self.q1 = Critic(config.critic_hidden, dt)
         self.actor_tx = optax.adam(config.learning_rate)
         self.critic_tx = optax.adam(config.learning_rate)
 
@@ -82,15 +83,18 @@ def init_state(config: TD3Config, nets: Nets, env: Any, env_params: Any,
 
 
 def td_target(config: TD3Config, nets: Nets, state: TrainState, batch: dict,
-              key: jax.Array) -> jax.Array:
+              key: jax.Array | None, noise: jax.Array | None = None) -> jax.Array:
     """Eqs. 7-8: y = r + gamma (1 - terminated) min_i Q'_i(o', pi'(o') + clipped eps).
 
     Only `terminated` stops the bootstrap; truncated transitions bootstrap from
-    their true final observation (stored as next_obs). Shape (B,).
+    their true final observation (stored as next_obs). Shape (B,). noise: standard
+    normal draws of shape (B, action_dim), or None to draw them from key.
     """
     next_obs = state.scaling.obs(batch["next_obs"])
     a_next = nets.actor.apply(state.actor_target, next_obs)
-    noise = jax.random.normal(key, a_next.shape, a_next.dtype) * config.policy_noise
+    if noise is None:
+        noise = jax.random.normal(key, a_next.shape, a_next.dtype)
+    noise = noise * config.policy_noise
     noise = jnp.clip(noise, -config.noise_clip, config.noise_clip)
     a_next = jnp.clip(a_next + noise, -1.0, 1.0)
     q_next = nets.critic.apply(state.critic_target, next_obs, a_next).min(axis=0)
@@ -99,9 +103,10 @@ def td_target(config: TD3Config, nets: Nets, state: TrainState, batch: dict,
 
 
 def critic_update(config: TD3Config, nets: Nets, state: TrainState,
-                  batch: dict, key: jax.Array) -> tuple[TrainState, dict]:
+                  batch: dict, key: jax.Array | None,
+                  noise: jax.Array | None = None) -> tuple[TrainState, dict]:
     """Eq. 9 on both critics (summed MSE to the shared target), one Adam step."""
-    y = td_target(config, nets, state, batch, key)
+    y = td_target(config, nets, state, batch, key, noise)
     obs = state.scaling.obs(batch["obs"])
 
     def loss_fn(params):

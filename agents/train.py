@@ -4,6 +4,7 @@ Loop structure (all static): a run is total_steps / log_interval blocks; a block
 log_interval / policy_delay iterations; an iteration is policy_delay times (one env
 step, store, one critic update) then one actor update and the target updates.
 Updates are skipped (lax.cond) while the env step count is below the warm-up.
+Each iteration draws all its random numbers with one key split (see _draws).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from agents.buffer import buffer_add, buffer_sample
+from agents.buffer import buffer_add, buffer_gather
 from agents.config import TD3Config
 from agents.td3 import Nets, TrainState, actor_update, critic_update, init_state
 from agents.validate import validate_chunk_steps, validate_config
@@ -22,22 +23,22 @@ from agents.validate import validate_chunk_steps, validate_config
 Metrics = dict[str, jax.Array]
 
 
-def _act(config: TD3Config, nets: Nets, state: TrainState,
-         key: jax.Array) -> jax.Array:
-    """Normalised action: uniform in warm-up, else pi(o) + N(0, expl_noise)."""
-    k_uni, k_noise = jax.random.split(key)
+def _act(config: TD3Config, nets: Nets, state: TrainState, uniform: jax.Array,
+         noise: jax.Array) -> jax.Array:
+    """Normalised action: uniform in warm-up, else pi(o) + N(0, expl_noise).
+
+    uniform (in [-1, 1]) and noise (standard normal) are pre-drawn, (action_dim,).
+    """
     a = nets.actor.apply(state.actor, state.scaling.obs(state.obs))
-    a = a + config.exploration_noise * jax.random.normal(k_noise, a.shape, a.dtype)
-    uniform = jax.random.uniform(k_uni, a.shape, a.dtype, -1.0, 1.0)
+    a = a + config.exploration_noise * noise
     return jnp.where(state.step < config.warmup_steps, uniform, jnp.clip(a, -1, 1))
 
 
-def _env_step(config, nets, env, env_params, state: TrainState, key):
+def _env_step(config, nets, env, env_params, state: TrainState, draws, key):
     """Act, step the env (auto-reset), store (o, a, r*scale, final_obs, term)."""
-    k_act, k_env = jax.random.split(key)
-    a = _act(config, nets, state, k_act)
+    a = _act(config, nets, state, draws["uniform"], draws["explore"])
     obs, env_state, reward, term, trunc, info = env.step(
-        k_env, state.env_state, state.scaling.action(a), env_params)
+        key, state.env_state, state.scaling.action(a), env_params)
     scaled = jnp.asarray(reward, jnp.float32) * config.reward_scale
     buf = buffer_add(state.buffer, state.obs, a, scaled, info["final_obs"], term)
     done = term | trunc
@@ -50,16 +51,38 @@ def _env_step(config, nets, env, env_params, state: TrainState, key):
     return state, stats
 
 
-def _transition(config, nets, env, env_params, state: TrainState, _):
+def _draws(config: TD3Config, state: TrainState) -> tuple[TrainState, dict]:
+    """All random numbers of one iteration (policy_delay transitions) at once.
+
+    One split of the carried key; each kind of draw is one call for all
+    policy_delay transitions: uniform warm-up actions, exploration noise, env
+    keys, buffer indices (transition j samples from the buffer after its own
+    add, size min(size + j + 1, capacity)) and target-smoothing noise.
+    """
+    pd, batch = config.policy_delay, config.batch_size
+    act_dim = state.buffer.action.shape[-1]
+    key, k_uni, k_expl, k_env, k_idx, k_tgt = jax.random.split(state.key, 6)
+    size = jnp.minimum(state.buffer.size + 1 + jnp.arange(pd),
+                       state.buffer.reward.shape[0])
+    draws = {
+        "uniform": jax.random.uniform(k_uni, (pd, act_dim), jnp.float32, -1.0, 1.0),
+        "explore": jax.random.normal(k_expl, (pd, act_dim), jnp.float32),
+        "env_key": jax.random.split(k_env, pd),
+        "idx": jax.random.randint(k_idx, (pd, batch), 0, size[:, None]),
+        "target": jax.random.normal(k_tgt, (pd, batch, act_dim), jnp.float32),
+    }
+    return state.replace(key=key), draws
+
+
+def _transition(config, nets, env, env_params, state: TrainState, draws):
     """One env step then one critic update (skipped during warm-up)."""
-    key, k_env, k_sample, k_noise = jax.random.split(state.key, 4)
-    state, stats = _env_step(config, nets, env, env_params,
-                             state.replace(key=key), k_env)
-    batch = buffer_sample(state.buffer, k_sample, config.batch_size)
+    state, stats = _env_step(config, nets, env, env_params, state, draws,
+                             draws["env_key"])
+    batch = buffer_gather(state.buffer, draws["idx"])
 
     def update(learner):
         s = state.replace(critic=learner[0], critic_opt=learner[1])
-        s, info = critic_update(config, nets, s, batch, k_noise)
+        s, info = critic_update(config, nets, s, batch, None, draws["target"])
         return (s.critic, s.critic_opt), info
 
     def skip(learner):
@@ -75,10 +98,16 @@ def _transition(config, nets, env, env_params, state: TrainState, _):
 
 
 def _iteration(config, nets, env, env_params, state: TrainState, _):
-    """policy_delay transitions, then the delayed actor and target updates."""
+    """policy_delay transitions, then the delayed actor and target updates.
+
+    The random numbers of all policy_delay transitions are drawn at once; the
+    transitions are an inner scan over them (unrolling it makes XLA copy the
+    replay buffer to keep each gather before the next in-place add).
+    """
+    state, draws = _draws(config, state)
     state, out = jax.lax.scan(
-        lambda s, x: _transition(config, nets, env, env_params, s, x),
-        state, None, length=config.policy_delay)
+        lambda s, d: _transition(config, nets, env, env_params, s, d),
+        state, draws)
     learn = out["learn"][-1] > 0
     fields = ("actor", "actor_opt", "actor_target", "critic_target")
 

@@ -69,6 +69,8 @@ def _check_static(c: TD3Config) -> None:
               f"a multiple of log_interval = {c.log_interval}")
     if c.learning_starts is not None:
         _check_int("learning_starts", c.learning_starts, 0, c.total_steps)
+    if c.matmul_dtype not in ("float32", "bfloat16"):
+        _fail("matmul_dtype", c.matmul_dtype, "'float32' or 'bfloat16'")
     for name in ("actor_hidden", "critic_hidden"):
         sizes = getattr(c, name)
         if not isinstance(sizes, tuple) or not all(

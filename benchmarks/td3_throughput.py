@@ -6,10 +6,12 @@ Usage (from the repo root):
 
 One agent-update = one env step + one critic update (+ an actor and target update
 every policy_delay steps), the full training loop on the pendulum test env (cheap,
-so TD3 dominates). Agents are vmapped and sharded over the CPU devices (XLA host
-platform split into --devices devices). The float32 matmul rate is measured here
-with batched matmuls of the nets' shapes; the fraction printed is the analytic
-matmul FLOP/s of the TD3 loop over that rate. If sbx (pip name sbx-rl, a
+so TD3 dominates). The update-only figure times the same updates on the filled
+buffer without env steps or buffer adds (what sbx's train() is timed on; sbx's
+learn() includes its env steps). Agents are vmapped and sharded over the CPU
+devices (XLA host platform split into --devices devices). The float32 matmul rate
+is measured here with batched matmuls of the nets' shapes; the fraction printed is
+the analytic matmul FLOP/s of the TD3 loop over that rate. If sbx (pip name sbx-rl, a
 benchmark-only peer in its own venv) is importable by --sbx-python, sbx TD3's
 rate on gymnasium Pendulum-v1 with the same net and batch is measured in that
 interpreter and the ratio printed. Every figure is the median of --repeats runs.
@@ -42,6 +44,10 @@ def _args() -> argparse.Namespace:
     p.add_argument("--sbx-python", default="/tmp/sbxvenv/bin/python")
     p.add_argument("--sbx-steps", type=int, default=3000)
     p.add_argument("--sbx-only", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--matmul-dtype", default="float32",
+                   choices=["float32", "bfloat16"], help="TD3Config.matmul_dtype")
+    p.add_argument("--no-update-only", action="store_true",
+                   help="skip the update-only timing (no env step)")
     p.add_argument("--json", help="also write the results to this file")
     return p.parse_args()
 
@@ -104,7 +110,7 @@ def _bench_td3(n: int, hidden: list[int], args, env, params, mesh,
     cfg = agents.TD3Config(total_steps=(args.repeats + 1) * steps,
                            learning_starts=0, batch_size=args.batch,
                            actor_hidden=tuple(hidden), critic_hidden=tuple(hidden),
-                           log_interval=steps)
+                           log_interval=steps, matmul_dtype=args.matmul_dtype)
     init, run_chunk, _ = agents.make_train_chunks(cfg, env, params, steps)
     ndev = len(mesh.devices)
     spec = PartitionSpec("agents") if n % ndev == 0 else PartitionSpec()
@@ -123,8 +129,48 @@ def _bench_td3(n: int, hidden: list[int], args, env, params, mesh,
         times.append(time.perf_counter() - t)
     assert float(m["critic_updates"].min()) == steps
     med = statistics.median(times)
-    return {"agents": n, "updates_per_s": n * steps / med, "chunk_steps": steps,
-            "chunk_s": med, "first_chunk_s": compile_s, "sharded": n % ndev == 0}
+    out = {"agents": n, "updates_per_s": n * steps / med, "chunk_steps": steps,
+           "chunk_s": med, "first_chunk_s": compile_s, "sharded": n % ndev == 0}
+    if not args.no_update_only:
+        upd = jax.jit(jax.vmap(_updates_only(cfg, env, params, steps)),
+                      out_shardings=shard, donate_argnums=0)
+        state = jax.block_until_ready(upd(state))
+        times = []
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            state = jax.block_until_ready(upd(state))
+            times.append(time.perf_counter() - t)
+        out["update_only_per_s"] = n * steps / statistics.median(times)
+    return out
+
+
+def _updates_only(cfg, env, params, steps: int):
+    """steps (critic update + actor update every policy_delay) on the filled
+    buffer, without env steps or buffer adds: what sbx's train() times."""
+    import jax
+
+    from agents.buffer import buffer_gather
+    from agents.td3 import Nets, actor_update, critic_update
+
+    nets = Nets(cfg, env.action_space(params).shape[0])
+    pd, batch = cfg.policy_delay, cfg.batch_size
+
+    def iteration(state, _):
+        key, k_idx, k_tgt = jax.random.split(state.key, 3)
+        idx = jax.random.randint(k_idx, (pd, batch), 0, state.buffer.size)
+        noise = jax.random.normal(
+            k_tgt, (pd, batch, state.buffer.action.shape[-1]))
+        state = state.replace(key=key)
+        for j in range(pd):
+            b = buffer_gather(state.buffer, idx[j])
+            state, _ = critic_update(cfg, nets, state, b, None, noise[j])
+        state, _ = actor_update(cfg, nets, state, b["obs"])
+        return state, None
+
+    def run(state):
+        return jax.lax.scan(iteration, state, None, length=steps // pd)[0]
+
+    return run
 
 
 def _matmul_rate(hidden: list[int], batch: int, mesh, repeats: int) -> float:
@@ -178,9 +224,15 @@ def run_all(args: argparse.Namespace, hiddens: list[list[int]]) -> dict:
             r = _bench_td3(n, h, args, env, params, mesh, flops)
             r["matmul_fraction"] = r["updates_per_s"] * flops / rate
             rows[str(n)] = r
+            if "update_only_per_s" in r:
+                r["update_only_matmul_fraction"] = (
+                    r["update_only_per_s"] * flops / rate)
+            upd = (f"; update-only {r['update_only_per_s']:.0f}/s "
+                   f"({r['update_only_matmul_fraction']:.1%})"
+                   if "update_only_per_s" in r else "")
             print(f"[{key}] {n:4d} agents: {r['updates_per_s']:9.0f} agent-updates/s"
-                  f" ({r['matmul_fraction']:.1%} of matmul rate; first chunk "
-                  f"{r['first_chunk_s']:.1f} s)", flush=True)
+                  f" full loop ({r['matmul_fraction']:.1%} of matmul rate{upd}; "
+                  f"first chunk {r['first_chunk_s']:.1f} s)", flush=True)
         results[key] = {"matmul_flops_per_s": rate, "flops_per_update": flops,
                         "td3": rows}
     return results
