@@ -19,12 +19,14 @@ import numpy as np
 
 import agents
 from glider_jax import SoaringEnv, cue_mask_from_names, make_env_params
-from sweeps.distributed import agent_mesh, agent_sharding, shard_agents
+from sweeps.distributed import AGENT_AXIS, agent_mesh, agent_sharding, shard_agents
 from sweeps.progress import Progress
 from sweeps.spec import AgentSpec, StudySpec
 from sweeps.trees import stack_trees
 
 CHECKPOINTS = "checkpoints"
+#: The agents of a device train as this many vmapped groups, one after another.
+GROUPS_PER_DEVICE = 2
 
 
 #: Rewards (J/kg per 1 s step, up to ~100) are stored times 0.01: measured on the
@@ -75,8 +77,26 @@ class BatchTrainer:
             return agents.make_train_chunks(cfg, env, p, chunk)[1](state)
 
         self._init = jax.jit(jax.vmap(init_one), out_shardings=self.sharding)
-        self._chunk = jax.jit(jax.vmap(chunk_one), out_shardings=self.sharding)
+        self._chunk = jax.jit(self._per_device(chunk_one, len(self.table)))
         self.n_chunks = spec.total_steps // chunk
+
+    def _per_device(self, chunk_one, n_agents: int):
+        """Each device trains its own agents, two vmapped groups after another.
+
+        Measured on the quick preset's 84 agents over 2 CPU devices: 3854
+        agent-steps/s in groups of 21 against 3363 for one vmap of all 42 per
+        device (3189 for one group of 42), as small batched matmuls run faster.
+        """
+        local = n_agents // self.mesh.size
+        group = max(1, -(-local // GROUPS_PER_DEVICE))
+
+        def local_chunk(state, params):
+            return jax.lax.map(lambda sp: chunk_one(*sp), (state, params),
+                               batch_size=group)
+
+        spec = jax.sharding.PartitionSpec(AGENT_AXIS)
+        return jax.shard_map(local_chunk, mesh=self.mesh, in_specs=(spec, spec),
+                             out_specs=spec, check_vma=False)
 
     def init(self):
         keys = shard_agents(agent_keys(self.spec, len(self.table)), self.sharding)
