@@ -75,7 +75,7 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
         candidates[s] = cue_candidates(traj["obs"][i], traj["valid"][i])
     masked = masking_flights(best, candidates, starts)
     flown_masked = fly(policy, masked, jax.random.fold_in(key, 1), label="S1-S3")
-    pilot_rows, pilot_traj = _pilot_stage(starts)
+    pilot_rows, pilot_traj = _pilot_flights(starts, jax.random.fold_in(key, 2))
     all_rows = own_rows + rows(masked, flown_masked, table) + pilot_rows
     write_csv(run.path / "results.csv", all_rows, overwrite=True)
     s4_traj = _trajectories(flown_own, np.array([r["stage"] == "S4"
@@ -92,7 +92,7 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     run.finish("evaluate", time.perf_counter() - t0)
 
 
-def _pilot_stage(starts) -> tuple[list[dict], dict[str, np.ndarray]]:
+def _pilot_flights(starts, key) -> tuple[list[dict], dict[str, np.ndarray]]:
     """B3: the classical thermalling pilot from the same starts, same air."""
     from glider_jax import SoaringEnv
     from glider_jax.thermalling import ThermallingPilot, fly_pilot
@@ -100,7 +100,7 @@ def _pilot_stage(starts) -> tuple[list[dict], dict[str, np.ndarray]]:
 
     env = SoaringEnv()
     params = stack_trees([eval_params(EVAL_STARTS[s], ()) for s in starts])
-    keys = jax.random.split(jax.random.PRNGKey(0), len(starts))
+    keys = jax.random.split(key, len(starts))
     ret, traj = jax.jit(jax.vmap(lambda p, k: fly_pilot(ThermallingPilot(), env, p,
                                                         k)))(params, keys)
     traj = jax.tree.map(np.asarray, traj)
@@ -160,9 +160,7 @@ def _optimum_stage(run: RunDir, spec: StudySpec) -> None:
 
 def run_paper(run: RunDir, spec: StudySpec, on_chunk=None) -> None:
     """Run (or continue) every stage of the study in ``run``'s folder."""
-    import jax as _jax
-
-    run.manifest["devices"] = [str(d) for d in _jax.devices()]
+    run.manifest["devices"] = [str(d) for d in jax.devices()]
     run.save()
     if not run.done("train"):
         _train_stage(run, BatchTrainer(spec), on_chunk)
