@@ -5,22 +5,13 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-# The names the original module imported stay importable from here.
-from glider_jax.aerodynamics import air_data, air_data_components  # noqa: F401
+from glider_jax.aerodynamics import air_data_components
 from glider_jax.airframe import Airframe
-from glider_jax.controller import (  # noqa: F401
-    attitude_control,
-    attitude_control_components,
-    attitude_errors,
-    clamp_integral,
-    integral_limits,
-)
-from glider_jax.dynamics import (  # noqa: F401
+from glider_jax.controller import attitude_control_components, integral_limits
+from glider_jax.dynamics import (
     _flight_components,
     _flight_from_components,
-    air_relative_velocity,
     air_relative_velocity_components,
-    flight_derivative,
     flight_derivative_components,
 )
 from glider_jax.integrate import rk4_step
