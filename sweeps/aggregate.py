@@ -8,7 +8,7 @@ import numpy as np
 
 from glider_jax import CUE_NAMES
 from sweeps.masking import s3_pairs
-from sweeps.spec import EVAL_STARTS
+from sweeps.spec import EVAL_STARTS, eval_start_index
 
 N_STARTS = len(EVAL_STARTS)
 
@@ -78,7 +78,7 @@ def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
         groups[key].append(a)
     out = {}
     for key, members in groups.items():
-        start_index = _start_index(key[1])
+        start_index = eval_start_index(key[1])
         score = [m["R"][start_index] if start_index is not None else np.nan
                  for m in members]
         score = [np.nanmean(m["R"]) if np.isnan(x) else x
@@ -89,9 +89,3 @@ def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
                     "seed_means": means, "best_agent": best["row"]["agent"]}
     return out
 
-
-def _start_index(xy) -> int | None:
-    for i, s in enumerate(EVAL_STARTS):
-        if abs(s[0] - xy[0]) < 1e-6 and abs(s[1] - xy[1]) < 1e-6:
-            return i
-    return None

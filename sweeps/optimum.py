@@ -25,8 +25,6 @@ import numpy as np
 
 from sweeps.spec import EVAL_STARTS
 
-#: STUDY.md, "The eight evaluation starts (Fig. 6)": north, east in m.
-EVALUATION_STARTS = EVAL_STARTS
 CSV_NAME = "optimum.csv"
 TRAJECTORIES_NAME = "optimum_trajectories.npz"
 COLUMNS = ("start_x", "start_y", "R", "steps", "init_R", "pitch_deg", "roll_deg")
@@ -61,7 +59,7 @@ def _save_trajectories(path: Path, result, starts) -> None:
 
 def run_optimum(out_dir: Path, *, restarts: int = 64, iterations: int | None = None,
                 fine_iterations: int | None = None, key_seed: int = 0,
-                starts=EVALUATION_STARTS, **settings) -> list[dict]:
+                starts=EVAL_STARTS, **settings) -> list[dict]:
     """Optimise from each start, write optimum.csv and optimum_trajectories.npz in
     out_dir, and return the CSV rows (dicts keyed by COLUMNS, R in J/kg).
 

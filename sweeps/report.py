@@ -11,7 +11,7 @@ from sweeps import paper_reference as paper
 from sweeps.optimum import CSV_NAME
 from sweeps.results import read_csv
 from sweeps.rundir import atomic_write_text
-from sweeps.spec import EVAL_STARTS
+from sweeps.spec import EVAL_STARTS, eval_start_index
 
 
 def _table5(summary: dict) -> list[str]:
@@ -69,10 +69,9 @@ def optimum_by_start(run_path: Path) -> np.ndarray:
     path = run_path / "optimum" / CSV_NAME
     if path.is_file():
         for row in read_csv(path):
-            for i, (x, y) in enumerate(EVAL_STARTS):
-                dx, dy = float(row["start_x"]) - x, float(row["start_y"]) - y
-                if abs(dx) + abs(dy) < 1e-3:
-                    out[i] = float(row["R"])
+            i = eval_start_index((row["start_x"], row["start_y"]))
+            if i is not None:
+                out[i] = float(row["R"])
     return out
 
 

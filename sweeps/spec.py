@@ -29,6 +29,14 @@ FIXED_CHOICES: tuple[str, ...] = ("max", "min", "median", "mean", "zero")
 ALL_CUES: tuple[str, ...] = CUE_NAMES
 
 
+def eval_start_index(xy, tol: float = 1e-3) -> int | None:
+    """Index in EVAL_STARTS of the start at ``xy`` (m), or None."""
+    for i, (x, y) in enumerate(EVAL_STARTS):
+        if abs(float(xy[0]) - x) + abs(float(xy[1]) - y) < tol:
+            return i
+    return None
+
+
 @dataclass(frozen=True)
 class AgentSpec:
     """One agent to train: its group, live cues, training start and seed."""

@@ -18,10 +18,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import agents
-from glider_jax import SoaringEnv, cue_mask_from_names, make_env_params
+from glider_jax import SoaringEnv
 from sweeps.distributed import AGENT_AXIS, agent_mesh, agent_sharding, shard_agents
+from sweeps.masking import eval_params
 from sweeps.progress import Progress
-from sweeps.spec import AgentSpec, StudySpec
+from sweeps.spec import StudySpec
 from sweeps.trees import stack_trees
 
 CHECKPOINTS = "checkpoints"
@@ -42,13 +43,6 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
                             log_interval=spec.log_interval)
 
 
-def agent_env_params(agent: AgentSpec):
-    """EnvParams of one agent: its cues live, the others at 0, its start."""
-    return make_env_params(start_x=agent.train_start[0],
-                           start_y=agent.train_start[1],
-                           cue_mask=cue_mask_from_names(agent.cues))
-
-
 def agent_keys(spec: StudySpec, n: int) -> jax.Array:
     """One key per agent: fold_in(PRNGKey(spec.seed), agent index)."""
     root = jax.random.PRNGKey(spec.seed)
@@ -62,7 +56,8 @@ class BatchTrainer:
         self.spec, self.env = spec, env or SoaringEnv()
         self.config = td3_config(spec)
         self.table = spec.agents()
-        self.params = stack_trees([agent_env_params(a) for a in self.table])
+        self.params = stack_trees([eval_params(a.train_start, a.cues)
+                                  for a in self.table])
         # Validate config against the env before anything compiles.
         agents.validate_config(self.config, self.env, self.env.default_params)
         self.mesh = agent_mesh(len(self.table))
