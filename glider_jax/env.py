@@ -101,7 +101,11 @@ class SoaringEnv:
                        jnp.asarray(t, state.flight.pos_ned.dtype))
 
     def reset(self, key: jax.Array, params: EnvParams | None = None):
+        """Start state; the heading is drawn within +-start_heading_spread (rad)."""
         params = self.default_params if params is None else params.validate()
+        offset = jax.random.uniform(key, (), jnp.result_type(float), -1.0, 1.0)
+        params = params.replace(start_heading=params.start_heading
+                                + offset * params.start_heading_spread)
         flight = start_state(params)
         state = EnvState(flight=flight, integral=zero_integral(flight.pos_ned),
                          step=jnp.zeros((), jnp.int32))

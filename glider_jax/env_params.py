@@ -43,6 +43,9 @@ class EnvParams:
     start_altitude: float = 100.0  # m, paper section 2.3.4
     start_airspeed: float = 8.0  # m/s, paper section 2.3.4
     start_heading: float = 0.0  # rad, along +x (north)
+    #: rad, half-width of a uniform draw around start_heading made by reset from
+    #: its key; 0 = the paper's fixed start (beyond the paper, see docs).
+    start_heading_spread: float = 0.0
     cue_mask: np.ndarray = struct.field(default_factory=lambda: np.ones(NUM_CUES))
     cue_fixed: np.ndarray = struct.field(default_factory=lambda: np.zeros(NUM_CUES))
     pitch_limit: float = PAPER_PITCH_LIMIT  # rad, setpoint for action +-1
@@ -94,6 +97,8 @@ class EnvParams:
         check_range("EnvParams.start_y", self.start_y, low=-1e5, high=1e5)
         check_range("EnvParams.start_heading", self.start_heading,
                     low=-2 * math.pi, high=2 * math.pi)
+        check_range("EnvParams.start_heading_spread", self.start_heading_spread,
+                    low=0.0, high=math.pi * (1 + 1e-9))
 
     @staticmethod
     def _lo(value, high: bool = False) -> float | None:
@@ -122,9 +127,10 @@ def make_env_params(**overrides) -> EnvParams:
     """EnvParams with the paper's defaults and ``overrides``, validated.
 
     Degrees are accepted at this edge as ``pitch_limit_deg``, ``roll_limit_deg``,
-    ``max_alpha_deg`` and ``start_heading_deg``.
+    ``max_alpha_deg``, ``start_heading_deg`` and ``start_heading_spread_deg``.
     """
-    for name in ("pitch_limit", "roll_limit", "max_alpha", "start_heading"):
+    for name in ("pitch_limit", "roll_limit", "max_alpha", "start_heading",
+                 "start_heading_spread"):
         if f"{name}_deg" in overrides:
             overrides[name] = overrides.pop(f"{name}_deg") * DEG
     return EnvParams(**overrides).validate()
