@@ -8,6 +8,7 @@ one vmapped call.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import jax
@@ -121,6 +122,25 @@ def _flatten(tree: Any, ref: Any, shape: tuple[int, ...]) -> Any:
     return jax.tree.map(one, tree, ref)
 
 
+def _make_batched_rollouts(env: Any, max_steps: int | None, trajectories: bool):
+    def one(pol, par, k):
+        return rollout_one(pol, env, par, k, max_steps, trajectories)
+
+    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, None, 0))))
+
+
+_cached_rollouts = functools.lru_cache(maxsize=16)(_make_batched_rollouts)
+
+
+def _batched_rollouts(env: Any, max_steps: int | None, trajectories: bool):
+    """jit(vmap over pairs of vmap over episodes); one per (env, max_steps,
+    trajectories), so repeated calls with new values reuse the compiled code."""
+    try:
+        return _cached_rollouts(env, max_steps, trajectories)
+    except TypeError:  # an unhashable env: compile for this call only
+        return _make_batched_rollouts(env, max_steps, trajectories)
+
+
 def evaluate_batch(policy: TrainState | Policy, env: Any, env_params: Any,
                    key: jax.Array, *, episodes: int = 1, max_steps: int | None = None,
                    trajectories: bool = False) -> dict[str, Any]:
@@ -144,11 +164,8 @@ def evaluate_batch(policy: TrainState | Policy, env: Any, env_params: Any,
     flat_par = _flatten(env_params, env.default_params, shape)
     keys = jax.random.split(raw_key(key), n * episodes).reshape(n, episodes, -1)
 
-    def one(pol, par, k):
-        return rollout_one(pol, env, par, k, max_steps, trajectories)
-
-    per_pair = jax.vmap(one, in_axes=(None, None, 0))
-    ret, traj = jax.jit(jax.vmap(per_pair))(flat_pol, flat_par, keys)
+    ret, traj = _batched_rollouts(env, max_steps, trajectories)(flat_pol, flat_par,
+                                                                 keys)
     unflat = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
     out = {"returns": unflat(ret)}
     if trajectories:

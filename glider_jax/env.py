@@ -75,6 +75,14 @@ class SoaringEnv:
 
     num_actions = 2
 
+    # Stateless: every instance is the same environment, so caches keyed on it
+    # (compiled rollouts, lru_cache) are shared between instances.
+    def __eq__(self, other: object) -> bool:
+        return type(other) is type(self)
+
+    def __hash__(self) -> int:
+        return hash(type(self))
+
     @property
     def default_params(self) -> EnvParams:
         return EnvParams().validate()

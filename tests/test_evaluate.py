@@ -76,3 +76,17 @@ def test_termination_ends_the_episode():
     returns = agents.evaluate(state, env, params, jax.random.PRNGKey(0), episodes=2)
     assert returns.shape == (3, 2)
     np.testing.assert_allclose(returns, [[3, 3], [5, 5], [7, 7]])
+
+
+def test_repeated_evaluation_compiles_once(states):
+    """New keys and new parameter values reuse the compiled rollouts."""
+    from pendulum_env import PendulumEnv
+
+    from agents.evaluate import _batched_rollouts
+
+    env = PendulumEnv()  # its own cache entry, whatever other tests compiled
+    params = env.default_params
+    for seed in range(3):
+        params = params.replace(max_speed=params.max_speed + 0.5 * seed)
+        agents.evaluate(states, env, params, jax.random.PRNGKey(seed), episodes=2)
+    assert _batched_rollouts(env, None, False)._cache_size() == 1
