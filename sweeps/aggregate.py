@@ -8,7 +8,7 @@ import numpy as np
 
 from glider_jax import CUE_NAMES
 from sweeps.masking import s3_pairs
-from sweeps.spec import EVAL_STARTS, eval_start_index
+from sweeps.spec import EVAL_STARTS
 
 N_STARTS = len(EVAL_STARTS)
 
@@ -24,9 +24,9 @@ def _per_start(rows, reduce) -> dict[str, np.ndarray]:
 
 
 def best_s0_agent(rows: list[dict]) -> int:
-    """Index of the S0 seed with the highest R from its training start."""
-    ref = [r for r in rows if r["stage"] == "S0" and r["eval_start"] == 0]
-    return max(ref, key=lambda r: r["R"])["agent"]
+    """Index of the S0 seed with the highest validation R (sweeps.selection)."""
+    ref = [r for r in rows if r["stage"] == "S0"]
+    return max(ref, key=lambda r: (r["validation_R"], -r["agent"]))["agent"]
 
 
 def s1_missing(rows: list[dict], baseline: np.ndarray) -> dict[str, np.ndarray]:
@@ -64,8 +64,8 @@ def table5(pairs: dict[str, np.ndarray], baseline: np.ndarray) -> dict:
 
 def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
     """Fig. 16: per (combo, training start): the best seed's mean R over the
-    eight starts (seed chosen by R from its own training start, as in S0), and
-    the seeds' mean and spread."""
+    eight starts (seed chosen by its validation R, as in S0), and the seeds'
+    mean and spread."""
     by_agent: dict[int, dict] = {}
     for r in (r for r in rows if r["stage"] == "S4"):
         a = by_agent.setdefault(r["agent"], {"R": np.full(N_STARTS, np.nan),
@@ -78,12 +78,8 @@ def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
         groups[key].append(a)
     out = {}
     for key, members in groups.items():
-        start_index = eval_start_index(key[1])
-        score = [m["R"][start_index] if start_index is not None else np.nan
-                 for m in members]
-        score = [np.nanmean(m["R"]) if np.isnan(x) else x
-                 for x, m in zip(score, members, strict=True)]
-        best = members[int(np.argmax(score))]
+        best = max(members, key=lambda m: (m["row"]["validation_R"],
+                                           -m["row"]["agent"]))
         means = np.array([np.nanmean(m["R"]) for m in members])
         out[key] = {"best_mean": float(np.nanmean(best["R"])), "best_R": best["R"],
                     "seed_means": means, "best_agent": best["row"]["agent"]}

@@ -11,6 +11,7 @@ status 2 and leaves everything on disk as it was.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -30,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--preset", default=None,
                        help="quick (minutes), paper (default, the paper's scale); "
                             "with --resume, the run's own preset")
+    paper.add_argument("--train-heading-spread-deg", type=float, default=None,
+                       help="training starts head within +-this of +x (0 to 180; "
+                            "0 = the paper's fixed heading); default: the preset's")
     where = paper.add_mutually_exclusive_group()
     where.add_argument("--out", type=Path, help="new run folder (must not exist)")
     where.add_argument("--resume", type=Path, help="continue this run folder")
@@ -56,7 +60,7 @@ def _default_out(preset: str) -> Path:
 
 def cmd_paper(args) -> None:
     from sweeps.rundir import RunDir, UsageError
-    from sweeps.spec import preset
+    from sweeps.spec import StudySpec, preset
     from sweeps.study import run_paper
 
     name = args.preset
@@ -64,7 +68,13 @@ def cmd_paper(args) -> None:
         name = RunDir.preset_of(args.resume)
     try:
         spec = preset(name or "paper")
-    except ValueError as err:
+        own = RunDir.spec_of(args.resume) if args.resume is not None else None
+        if own is not None and own.get("preset") == spec.preset:
+            spec = StudySpec.from_dict(own)  # the run's own spec, overrides included
+        if args.train_heading_spread_deg is not None:
+            spec = dataclasses.replace(
+                spec, train_heading_spread_deg=args.train_heading_spread_deg)
+    except (ValueError, TypeError, KeyError) as err:
         raise UsageError(str(err)) from err
     command = "paper"
     if args.resume is not None:

@@ -161,8 +161,10 @@ def training_curves(run_path: Path, folder: Path) -> None:
     for label in dict.fromkeys(labels):
         rows = [i for i, lab in enumerate(labels) if lab == label]
         curve = np.nanmean(metrics["mean_return"][rows], axis=0)
-        ax.plot(np.arange(1, len(curve) + 1), curve, label=label)
-    ax.set(xlabel="training block", ylabel="mean episode R (J/kg)",
+        steps = np.arange(1, len(curve) + 1) * meta["config"]["log_interval"]
+        ax.plot(steps, curve, label=label)
+    ax.set(xlabel="environment steps per agent (1 s each)",
+           ylabel="mean training-episode R (J/kg)",
            title="Training curves (mean over the group's agents)")
     ax.legend(fontsize=7, ncol=2)
     _save(fig, folder, "training_curves.png")

@@ -24,8 +24,11 @@ META = "agents.json"
 
 
 def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
-                  config: agents.TD3Config) -> None:
-    """Write the policies of a trained batch to a new folder ``path``."""
+                  config: agents.TD3Config, selection: dict | None = None) -> None:
+    """Write the policies of a trained batch to a new folder ``path``.
+
+    ``selection``: per-agent lists (kept_chunk, validation_R) kept beside them.
+    """
     if path.exists():
         raise FileExistsError(f"refusing to overwrite {path}")
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -34,16 +37,14 @@ def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
         ckptr.save(tmp.absolute() / "policy", agents.policy_of(state))
         ckptr.wait_until_finished()
     meta = {"spec": spec.to_dict(), "config": config.to_dict(),
-            "agents": [a.__dict__ for a in table]}
+            "agents": [a.__dict__ for a in table], "selection": selection}
     atomic_write_text(tmp / META, json.dumps(meta, indent=1))
     os.replace(tmp, path)
 
 
-def _spec_from(d: dict) -> StudySpec:
-    tuples = {"hidden": tuple(d["hidden"]),
-              "s4_combos": tuple(tuple(c) for c in d["s4_combos"]),
-              "s4_train_starts": tuple(tuple(s) for s in d["s4_train_starts"])}
-    return StudySpec(**{**d, **tuples})
+def read_selection(path: Path) -> dict | None:
+    """The per-agent kept_chunk and validation_R lists saved with the policies."""
+    return json.loads((path / META).read_text()).get("selection")
 
 
 def load_policies(path: Path):
@@ -53,7 +54,7 @@ def load_policies(path: Path):
         raise UsageError(f"{path} holds no complete saved agents (need policy/ and "
                          f"{META}); allowed: a run's 'agents' folder")
     meta = json.loads(meta_file.read_text())
-    spec = _spec_from(meta["spec"])
+    spec = StudySpec.from_dict(meta["spec"])
     table = [AgentSpec(a["group"], tuple(a["cues"]), tuple(a["train_start"]),
                        a["seed"]) for a in meta["agents"]]
     from sweeps.training import td3_config

@@ -101,6 +101,19 @@ def _s4_fraction(summary: dict, optimum: np.ndarray) -> dict[str, float]:
     return {k: float(np.mean(v)) for k, v in by.items()}
 
 
+def _protocol(spec: dict) -> str:
+    """One paragraph: how the agents were trained and chosen."""
+    spread = spec.get("train_heading_spread_deg", 0.0)
+    heading = ("with the heading along +x, as in the paper" if spread == 0.0 else
+               f"with a heading drawn uniformly within +-{spread:g} deg of +x "
+               "(beyond the paper, whose starts head along +x)")
+    return (f"{spec['total_steps']} steps per agent; training episodes start "
+            f"{heading}; each agent keeps its chunk snapshot with the highest R on "
+            "validation flights from its training start, and S0 keeps its seed with "
+            "the highest validation R (sweeps/selection.py). Evaluation flights start "
+            "along +x from the eight starts.")
+
+
 def write_report(run_path: Path) -> Path:
     """Write run_path/report.md from results.json and the manifest."""
     summary = json.loads((run_path / "results.json").read_text())["summary"]
@@ -112,6 +125,7 @@ def write_report(run_path: Path) -> Path:
         f"# Study report ({manifest['spec']['preset']} preset)", "",
         f"git {manifest['git_revision']}; devices {manifest.get('devices')}; "
         f"stage seconds {json.dumps(manifest['stage_seconds'])}", "",
+        "## Protocol", "", _protocol(manifest["spec"]), "",
         "## Frames", "", paper.FRAME_NOTE, "",
         "## Table 5: pairs by masking (S3), R in J/kg over the eight starts", "",
         *_table5(summary), "",

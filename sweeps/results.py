@@ -16,6 +16,7 @@ COLUMNS = (
     "stage", "cues_live", "held_cue", "fixed_choice", "agent", "agent_group",
     "agent_cues", "train_start_x", "train_start_y", "seed", "eval_start",
     "eval_start_x", "eval_start_y", "R", "steps", "survived", "gained_energy",
+    "kept_chunk", "validation_R",
 )
 
 
@@ -35,8 +36,9 @@ def write_csv(path: Path, rows: list[dict], columns=COLUMNS,
 
 def read_csv(path: Path) -> list[dict]:
     """Rows back with numbers and flags parsed."""
-    ints = {"agent", "seed", "eval_start", "steps"}
-    floats = {"train_start_x", "train_start_y", "eval_start_x", "eval_start_y", "R"}
+    ints = {"agent", "seed", "eval_start", "steps", "kept_chunk"}
+    floats = {"train_start_x", "train_start_y", "eval_start_x", "eval_start_y", "R",
+              "validation_R"}
     flags = {"survived", "gained_energy"}
     out = []
     with path.open() as f:

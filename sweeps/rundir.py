@@ -88,6 +88,11 @@ class RunDir:
         return cls._read(path).get("spec", {}).get("preset")
 
     @classmethod
+    def spec_of(cls, path: Path) -> dict[str, Any] | None:
+        """The study spec (a dict) an existing run folder was made with."""
+        return cls._read(path).get("spec")
+
+    @classmethod
     def open(cls, path: Path, command: str, spec: dict[str, Any]) -> RunDir:
         manifest = cls._read(path)
         same_spec = manifest.get("spec") == json.loads(json.dumps(spec))

@@ -78,6 +78,13 @@ class StudySpec:
     optimum_restarts: int = 32
     optimum_iterations: int | None = None
     optimum_fine_iterations: int | None = None
+    train_heading_spread_deg: float = 0.0
+
+    def __post_init__(self):
+        spread = self.train_heading_spread_deg
+        if not 0.0 <= spread <= 180.0:
+            raise ValueError(f"train_heading_spread_deg = {spread!r} is out of range;"
+                             " allowed: 0 to 180 (degrees)")
 
     def agents(self) -> list[AgentSpec]:
         """S0's seeds first, then S4's combos x training starts x seeds."""
@@ -92,22 +99,35 @@ class StudySpec:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    @classmethod
+    def from_dict(cls, d: dict) -> StudySpec:
+        """Inverse of to_dict (JSON lists back to tuples)."""
+        tuples = {"hidden": tuple(d["hidden"]),
+                  "s4_combos": tuple(tuple(c) for c in d["s4_combos"]),
+                  "s4_train_starts": tuple(tuple(s) for s in d["s4_train_starts"]),
+                  "eval_starts": tuple(d.get("eval_starts",
+                                             range(len(EVAL_STARTS))))}
+        return cls(**{**d, **tuples})
+
 
 PRESETS: dict[str, StudySpec] = {
     # The paper's scale: 3 S0 seeds + 9 combos x 3 starts x 3 seeds = 84 agents.
+    # Training starts head anywhere on the circle (beyond the paper: its S0 start
+    # heads along +x; --train-heading-spread-deg 0 restores that), see README.
     "paper": StudySpec("paper", total_steps=30_000, chunk_steps=5_000, s0_seeds=3,
-                       s4_seeds=3),
+                       s4_seeds=3, train_heading_spread_deg=180.0),
     # A first look in a few minutes: the same 84 agents, much shorter training.
     "quick": StudySpec("quick", total_steps=3_000, chunk_steps=1_000, s0_seeds=3,
                        s4_seeds=3, log_interval=500, optimum_restarts=8,
-                       optimum_iterations=40, optimum_fine_iterations=10),
+                       optimum_iterations=40, optimum_fine_iterations=10,
+                       train_heading_spread_deg=180.0),
     # For the end-to-end tests: a handful of agents, a few chunks.
     "tiny": StudySpec("tiny", total_steps=600, chunk_steps=200, s0_seeds=2,
                       s4_seeds=1, hidden=(16, 16), log_interval=100,
                       s4_combos=(("tau",), ("tau", "V_w")),
                       s4_train_starts=((-50.0, -50.0),), eval_starts=(0, 4),
                       optimum_restarts=1, optimum_iterations=2,
-                      optimum_fine_iterations=1),
+                      optimum_fine_iterations=1, train_heading_spread_deg=180.0),
 }
 
 

@@ -13,10 +13,10 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from sweeps import aggregate, figures, report
+from sweeps import aggregate, figures, report, selection
 from sweeps.evaluation import RolloutBatch, cue_candidates, fly, rows
 from sweeps.masking import masking_flights, own_cue_flights
-from sweeps.policy_store import load_policies, save_policies
+from sweeps.policy_store import load_policies, read_selection, save_policies
 from sweeps.results import write_csv, write_json, write_npz
 from sweeps.rundir import RunDir
 from sweeps.spec import EVAL_STARTS, StudySpec
@@ -30,10 +30,19 @@ TRAJECTORY_KEYS = ("pos_ned", "airspeed", "euler", "setpoints", "altitude")
 
 def _train_stage(run: RunDir, trainer: BatchTrainer, on_chunk) -> None:
     t0 = time.perf_counter()
-    state, first = train_all(trainer, run.path, on_chunk=on_chunk)
+    spec, table = trainer.spec, trainer.table
+
+    def snapshot(k, state):
+        selection.save_snapshot(run.path, k, state, spec, table)
+
+    state, first = train_all(trainer, run.path, on_chunk=on_chunk,
+                             snapshot=snapshot)
     if not (run.path / AGENTS / "agents.json").is_file():
-        save_policies(run.path / AGENTS, state, trainer.spec, trainer.table,
-                      trainer.config)
+        kept, chunk, val_r = selection.kept_policies(run.path, trainer.n_chunks,
+                                                     state)
+        save_policies(run.path / AGENTS, kept, spec, table, trainer.config,
+                      selection={"kept_chunk": chunk.tolist(),
+                                 "validation_R": val_r.tolist()})
     if first is not None:
         run.add_time("train_first_chunk_incl_compile", first)
     run.finish("train", time.perf_counter() - t0)
@@ -66,7 +75,7 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     own = _merge(own_cue_flights(table, s0, "S0", starts),
                  own_cue_flights(table, s4, "S4", starts))
     flown_own = fly(policy, own, key, label="S0+S4")
-    own_rows = rows(own, flown_own, table)
+    own_rows = _with_selection(rows(own, flown_own, table), run.path / AGENTS)
     best = aggregate.best_s0_agent(own_rows)
     ref = np.array([r["agent"] == best and r["stage"] == "S0" for r in own_rows])
     traj = _trajectories(flown_own, ref)  # one flight per listed start, in order
@@ -76,7 +85,9 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     masked = masking_flights(best, candidates, starts)
     flown_masked = fly(policy, masked, jax.random.fold_in(key, 1), label="S1-S3")
     pilot_rows, pilot_traj = _pilot_flights(starts, jax.random.fold_in(key, 2))
-    all_rows = own_rows + rows(masked, flown_masked, table) + pilot_rows
+    all_rows = (own_rows
+                + _with_selection(rows(masked, flown_masked, table), run.path / AGENTS)
+                + pilot_rows)
     write_csv(run.path / "results.csv", all_rows, overwrite=True)
     s4_traj = _trajectories(flown_own, np.array([r["stage"] == "S4"
                                                  for r in own_rows]))
@@ -90,6 +101,15 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
                {"rows": all_rows, "best_s0_agent": best,
                 "summary": summaries(all_rows)})
     run.finish("evaluate", time.perf_counter() - t0)
+
+
+def _with_selection(own_rows: list[dict], agents_dir: Path) -> list[dict]:
+    """Add each agent's kept chunk and validation R (sweeps.selection) to its rows."""
+    chosen = read_selection(agents_dir)
+    for r in own_rows:
+        r["kept_chunk"] = chosen["kept_chunk"][r["agent"]]
+        r["validation_R"] = chosen["validation_R"][r["agent"]]
+    return own_rows
 
 
 def _pilot_flights(starts, key) -> tuple[list[dict], dict[str, np.ndarray]]:

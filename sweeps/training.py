@@ -22,7 +22,7 @@ from glider_jax import SoaringEnv
 from sweeps.distributed import AGENT_AXIS, agent_mesh, agent_sharding, shard_agents
 from sweeps.masking import eval_params
 from sweeps.progress import Progress
-from sweeps.spec import StudySpec
+from sweeps.spec import AgentSpec, StudySpec
 from sweeps.trees import stack_trees
 
 CHECKPOINTS = "checkpoints"
@@ -36,11 +36,27 @@ GROUPS_PER_DEVICE = 2
 REWARD_SCALE = 0.01
 
 
+#: TD3 settings of the study beyond agents.TD3Config's defaults, measured on the
+#: all-cue agent, random start heading, 24 seeds x 40k steps each, flown from the
+#: eight starts every 5k steps (agents/README.md): learning rate 1e-3 for actor and
+#: critic (the TD3 paper's; median agent 6,326 J/kg at 30k against 6,124 with
+#: 3e-4) and target smoothing noise 0.1 clipped at 0.25 (best-of-3 by validation
+#: 6,390 J/kg at 30k against 6,354 with 0.2 / 0.5).
+STUDY_TD3 = {"learning_rate": 1e-3, "policy_noise": 0.1, "noise_clip": 0.25}
+
+
 def td3_config(spec: StudySpec) -> agents.TD3Config:
     """The study's TD3 configuration (defaults of agents.TD3Config otherwise)."""
     return agents.TD3Config(total_steps=spec.total_steps, reward_scale=REWARD_SCALE,
                             actor_hidden=spec.hidden, critic_hidden=spec.hidden,
-                            log_interval=spec.log_interval)
+                            log_interval=spec.log_interval, **STUDY_TD3)
+
+
+def train_params(spec: StudySpec, agent: AgentSpec):
+    """EnvParams of an agent's training episodes (its start, cues, heading spread)."""
+    spread = spec.train_heading_spread_deg * np.pi / 180.0
+    return eval_params(agent.train_start, agent.cues).replace(
+        start_heading_spread=spread).validate()
 
 
 def agent_keys(spec: StudySpec, n: int) -> jax.Array:
@@ -56,8 +72,7 @@ class BatchTrainer:
         self.spec, self.env = spec, env or SoaringEnv()
         self.config = td3_config(spec)
         self.table = spec.agents()
-        self.params = stack_trees([eval_params(a.train_start, a.cues)
-                                  for a in self.table])
+        self.params = stack_trees([train_params(spec, a) for a in self.table])
         # Validate config against the env before anything compiles.
         agents.validate_config(self.config, self.env, self.env.default_params)
         self.mesh = agent_mesh(len(self.table))
@@ -145,11 +160,14 @@ def load_metrics(run_path: Path) -> dict[str, np.ndarray]:
     return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[0]}
 
 
-def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None):
+def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
+              snapshot=None):
     """Train (or continue training) the whole batch; returns the final state.
 
-    ``on_chunk(k)`` is called after chunk k is saved (the tests use it to stop
-    a run between chunks). Returns (state, seconds of the first, compiling chunk).
+    ``snapshot(k, state)`` is called after chunk k, before its checkpoint is
+    saved (so every checkpointed chunk has its snapshot); ``on_chunk(k)`` after
+    it is saved (the tests use it to stop a run between chunks). Returns (state,
+    seconds of the first, compiling chunk).
     """
     folder = run_path / CHECKPOINTS
     for stale in folder.glob(".chunk_*") if folder.is_dir() else ():
@@ -167,6 +185,8 @@ def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None):
         jax.block_until_ready(state)
         first_seconds = first_seconds or time.perf_counter() - t0
         _save_metrics(run_path, k, metrics)
+        if snapshot is not None:
+            snapshot(k, state)
         _save(folder, k, state, trainer.config)
         ret = np.nanmean(np.asarray(metrics["mean_return"])[:, -1])
         bar.update(k + 1, f"mean R {ret:7.0f} J/kg")

@@ -115,6 +115,10 @@ def _listing(path):
     (["evaluate", "RUN", "--cues", "tau+lift", "--out", "OUT"], "cue 'lift'"),
     (["evaluate", "RUN", "--updraft", "w0=8,spread=-1", "--out", "OUT"],
      "GaussianUpdraft.spread"),
+    (["paper", "--preset", "tiny", "--train-heading-spread-deg", "200", "--out",
+      "OUT"], "train_heading_spread_deg = 200"),
+    (["paper", "--resume", "RUN", "--train-heading-spread-deg", "90"],
+     "resume it with the same"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tiny_run, tmp_path, capsys, argv, needle):
     before = _listing(tiny_run)
@@ -144,3 +148,48 @@ def test_checkpoint_from_another_config_is_refused(tiny_run, tmp_path, capsys):
     assert main(["evaluate", str(copy), "--out", str(tmp_path / "o.csv")]) == 2
     assert "another TD3 config" in capsys.readouterr().err
     assert not (tmp_path / "o.csv").exists()
+
+
+def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
+    """Each saved agent is its snapshot with the highest validation R, and that R
+    is what agents.evaluate gives for it from its training start along the
+    validation headings."""
+    from sweeps.policy_store import read_selection
+    from sweeps.selection import SELECTION, validation_headings
+
+    policy, table, spec = load_policies(tiny_run / "agents")
+    chosen = read_selection(tiny_run / "agents")
+    files = sorted((tiny_run / SELECTION).glob("chunk_*.npz"))
+    assert len(files) == spec.total_steps // spec.chunk_steps
+    val = np.stack([np.load(f)["validation_R"] for f in files])
+    np.testing.assert_array_equal(chosen["kept_chunk"],
+                                  len(files) - 1 - np.argmax(val[::-1], axis=0))
+    leaves = jax.tree.leaves(policy)
+    env = SoaringEnv()
+    for a, agent in enumerate(table):
+        k = chosen["kept_chunk"][a]
+        snap = np.load(files[k])
+        for j, leaf in enumerate(leaves):
+            np.testing.assert_array_equal(np.asarray(leaf[a]), snap[f"leaf_{j}"][a])
+        one = jax.tree.map(lambda x, a=a: x[a], policy)
+        got = [float(agents.evaluate(
+            one, env, eval_params(agent.train_start, agent.cues).replace(
+                start_heading=float(h)), jax.random.PRNGKey(2), episodes=1)[0])
+            for h in validation_headings(spec.train_heading_spread_deg)]
+        assert np.mean(got) == pytest.approx(chosen["validation_R"][a], rel=1e-5,
+                                             abs=0.02)
+
+
+def test_rollouts_compile_once_across_stages(tiny_run):
+    """Validation, evaluation and later calls share one compiled rollout block,
+    although each creates its own SoaringEnv."""
+    from sweeps.evaluation import RolloutBatch, _flyer, fly
+
+    policy, table, _ = load_policies(tiny_run / "agents")
+    for n in (3, 5):
+        batch = RolloutBatch()
+        for a in range(n):
+            batch.add(a % len(table), eval_params(EVAL_STARTS[a % 8], ()))
+        fly(policy, batch, jax.random.PRNGKey(n))
+    assert _flyer.cache_info().currsize == 1
+    assert _flyer(SoaringEnv(), 100)._cache_size() == 1

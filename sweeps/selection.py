@@ -1,0 +1,98 @@
+"""Keep each agent's best policy snapshot, judged on validation flights.
+
+After every training chunk each agent flies its validation flights: its training
+start and cues, along the fixed start heading, or, when training draws the heading
+(``train_heading_spread_deg`` > 0), along eight headings spread evenly over the
+drawn range and offset from +x by half a spacing, so that none of them is a
+rotation of an evaluation start (those are +x plus multiples of 45 deg; see
+tests/test_start_heading.py). The policies and their mean validation R (J/kg) are
+saved as ``selection/chunk_NNNN.npz`` before that chunk's checkpoint, so a resumed
+run has every snapshot. The kept policy of an agent is its snapshot with the
+highest validation R: STUDY.md's "keep the agent with the highest R", applied to
+the chunks of a seed as well as to the seeds (choice; the evaluation starts are
+never used to choose).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import agents
+from sweeps.evaluation import RolloutBatch, fly
+from sweeps.masking import eval_params
+from sweeps.spec import AgentSpec, StudySpec
+
+SELECTION = "selection"
+#: Validation headings per agent when the training heading is drawn.
+VALIDATION_HEADINGS = 8
+
+
+def validation_headings(spread_deg: float) -> np.ndarray:
+    """Headings (rad) of the validation flights: [0] for a fixed start heading."""
+    if spread_deg == 0.0:
+        return np.zeros(1)
+    step = 2.0 * spread_deg / VALIDATION_HEADINGS
+    return np.radians(-spread_deg + step * (np.arange(VALIDATION_HEADINGS) + 0.5))
+
+
+def validation_batch(spec: StudySpec, table: list[AgentSpec]) -> RolloutBatch:
+    """Every agent's validation flights, agent-major."""
+    batch = RolloutBatch()
+    for i, agent in enumerate(table):
+        for heading in validation_headings(spec.train_heading_spread_deg):
+            params = eval_params(agent.train_start, agent.cues).replace(
+                start_heading=float(heading))
+            batch.add(i, params)
+    return batch
+
+
+def validation_returns(policy, spec: StudySpec, table: list[AgentSpec]
+                       ) -> np.ndarray:
+    """Mean R (J/kg) over each agent's validation flights, (n_agents,)."""
+    batch = validation_batch(spec, table)
+    key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 20_000)
+    flown = fly(policy, batch, key, label="validate")
+    return flown["R"].reshape(len(table), -1).mean(axis=1)
+
+
+def _file(run_path: Path, chunk: int) -> Path:
+    return run_path / SELECTION / f"chunk_{chunk:04d}.npz"
+
+
+def save_snapshot(run_path: Path, chunk: int, state, spec: StudySpec,
+                  table: list[AgentSpec]) -> np.ndarray:
+    """Validate the policies after ``chunk`` and save them with their R."""
+    policy = agents.policy_of(state)
+    returns = validation_returns(policy, spec, table)
+    leaves = [np.asarray(x) for x in jax.tree.leaves(jax.device_get(policy))]
+    path = _file(run_path, chunk)
+    path.parent.mkdir(exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.npz")
+    np.savez(tmp, validation_R=returns,
+             **{f"leaf_{j}": x for j, x in enumerate(leaves)})
+    os.replace(tmp, path)
+    return returns
+
+
+def kept_policies(run_path: Path, n_chunks: int, like):
+    """(policy batch, kept chunk (n,), its validation R (n,)) over all snapshots.
+
+    ``like``: a policy batch with the snapshots' structure (e.g. the final one).
+    Ties keep the later chunk.
+    """
+    treedef = jax.tree.structure(jax.device_get(agents.policy_of(like)))
+    files = [np.load(_file(run_path, k)) for k in range(n_chunks)]
+    returns = np.stack([f["validation_R"] for f in files])  # (chunks, agents)
+    kept = n_chunks - 1 - np.argmax(returns[::-1], axis=0)
+    agents_ix = np.arange(returns.shape[1])
+    n_leaves = treedef.num_leaves
+    leaves = []
+    for j in range(n_leaves):
+        stacked = np.stack([f[f"leaf_{j}"] for f in files])  # (chunks, agents, ...)
+        leaves.append(stacked[kept, agents_ix])
+    policy = jax.tree.unflatten(treedef, leaves)
+    return policy, kept, returns[kept, agents_ix]
