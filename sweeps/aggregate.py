@@ -23,10 +23,15 @@ def _per_start(rows, reduce) -> dict[str, np.ndarray]:
             for k, per in groups.items()}
 
 
+def _validation_rank(row: dict) -> tuple[float, int]:
+    """Sort key: higher validation R (sweeps.selection) first, then lower index."""
+    return row["validation_R"], -row["agent"]
+
+
 def best_s0_agent(rows: list[dict]) -> int:
     """Index of the S0 seed with the highest validation R (sweeps.selection)."""
     ref = [r for r in rows if r["stage"] == "S0"]
-    return max(ref, key=lambda r: (r["validation_R"], -r["agent"]))["agent"]
+    return max(ref, key=_validation_rank)["agent"]
 
 
 def s1_missing(rows: list[dict], baseline: np.ndarray) -> dict[str, np.ndarray]:
@@ -78,8 +83,7 @@ def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
         groups[key].append(a)
     out = {}
     for key, members in groups.items():
-        best = max(members, key=lambda m: (m["row"]["validation_R"],
-                                           -m["row"]["agent"]))
+        best = max(members, key=lambda m: _validation_rank(m["row"]))
         means = np.array([np.nanmean(m["R"]) for m in members])
         out[key] = {"best_mean": float(np.nanmean(best["R"])), "best_R": best["R"],
                     "seed_means": means, "best_agent": best["row"]["agent"]}

@@ -50,25 +50,30 @@ def validation_batch(spec: StudySpec, table: list[AgentSpec]) -> RolloutBatch:
     return batch
 
 
-def validation_returns(policy, spec: StudySpec, table: list[AgentSpec]
-                       ) -> np.ndarray:
-    """Mean R (J/kg) over each agent's validation flights, (n_agents,)."""
-    batch = validation_batch(spec, table)
-    key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 20_000)
-    flown = fly(policy, batch, key, label="validate")
-    return flown["R"].reshape(len(table), -1).mean(axis=1)
+class Validator:
+    """Every agent's validation flights, built once, flown for a policy batch."""
+
+    def __init__(self, spec: StudySpec, table: list[AgentSpec]):
+        self.batch = validation_batch(spec, table)
+        self.n_agents = len(table)
+        self.key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 20_000)
+
+    def returns(self, policy) -> np.ndarray:
+        """Mean R (J/kg) over each agent's validation flights, (n_agents,)."""
+        flown = fly(policy, self.batch, self.key, label="validate")
+        return flown["R"].reshape(self.n_agents, -1).mean(axis=1)
 
 
 def _file(run_path: Path, chunk: int) -> Path:
     return run_path / SELECTION / f"chunk_{chunk:04d}.npz"
 
 
-def save_snapshot(run_path: Path, chunk: int, state, spec: StudySpec,
-                  table: list[AgentSpec]) -> np.ndarray:
+def save_snapshot(run_path: Path, chunk: int, state, validator: Validator
+                  ) -> np.ndarray:
     """Validate the policies after ``chunk`` and save them with their R."""
     policy = agents.policy_of(state)
-    returns = validation_returns(policy, spec, table)
-    leaves = [np.asarray(x) for x in jax.tree.leaves(jax.device_get(policy))]
+    returns = validator.returns(policy)
+    leaves = [np.asarray(x) for x in jax.tree.leaves(policy)]
     path = _file(run_path, chunk)
     path.parent.mkdir(exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.npz")
@@ -84,14 +89,13 @@ def kept_policies(run_path: Path, n_chunks: int, like):
     ``like``: a policy batch with the snapshots' structure (e.g. the final one).
     Ties keep the later chunk.
     """
-    treedef = jax.tree.structure(jax.device_get(agents.policy_of(like)))
+    treedef = jax.tree.structure(agents.policy_of(like))
     files = [np.load(_file(run_path, k)) for k in range(n_chunks)]
     returns = np.stack([f["validation_R"] for f in files])  # (chunks, agents)
     kept = n_chunks - 1 - np.argmax(returns[::-1], axis=0)
     agents_ix = np.arange(returns.shape[1])
-    n_leaves = treedef.num_leaves
     leaves = []
-    for j in range(n_leaves):
+    for j in range(treedef.num_leaves):
         stacked = np.stack([f[f"leaf_{j}"] for f in files])  # (chunks, agents, ...)
         leaves.append(stacked[kept, agents_ix])
     policy = jax.tree.unflatten(treedef, leaves)

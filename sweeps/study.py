@@ -31,9 +31,10 @@ TRAJECTORY_KEYS = ("pos_ned", "airspeed", "euler", "setpoints", "altitude")
 def _train_stage(run: RunDir, trainer: BatchTrainer, on_chunk) -> None:
     t0 = time.perf_counter()
     spec, table = trainer.spec, trainer.table
+    validator = selection.Validator(spec, table)
 
     def snapshot(k, state):
-        selection.save_snapshot(run.path, k, state, spec, table)
+        selection.save_snapshot(run.path, k, state, validator)
 
     state, first = train_all(trainer, run.path, on_chunk=on_chunk,
                              snapshot=snapshot)
@@ -75,7 +76,8 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     own = _merge(own_cue_flights(table, s0, "S0", starts),
                  own_cue_flights(table, s4, "S4", starts))
     flown_own = fly(policy, own, key, label="S0+S4")
-    own_rows = _with_selection(rows(own, flown_own, table), run.path / AGENTS)
+    chosen = read_selection(run.path / AGENTS)
+    own_rows = _with_selection(rows(own, flown_own, table), chosen)
     best = aggregate.best_s0_agent(own_rows)
     ref = np.array([r["agent"] == best and r["stage"] == "S0" for r in own_rows])
     traj = _trajectories(flown_own, ref)  # one flight per listed start, in order
@@ -86,7 +88,7 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     flown_masked = fly(policy, masked, jax.random.fold_in(key, 1), label="S1-S3")
     pilot_rows, pilot_traj = _pilot_flights(starts, jax.random.fold_in(key, 2))
     all_rows = (own_rows
-                + _with_selection(rows(masked, flown_masked, table), run.path / AGENTS)
+                + _with_selection(rows(masked, flown_masked, table), chosen)
                 + pilot_rows)
     write_csv(run.path / "results.csv", all_rows, overwrite=True)
     s4_traj = _trajectories(flown_own, np.array([r["stage"] == "S4"
@@ -103,9 +105,8 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     run.finish("evaluate", time.perf_counter() - t0)
 
 
-def _with_selection(own_rows: list[dict], agents_dir: Path) -> list[dict]:
+def _with_selection(own_rows: list[dict], chosen: dict) -> list[dict]:
     """Add each agent's kept chunk and validation R (sweeps.selection) to its rows."""
-    chosen = read_selection(agents_dir)
     for r in own_rows:
         r["kept_chunk"] = chosen["kept_chunk"][r["agent"]]
         r["validation_R"] = chosen["validation_R"][r["agent"]]
