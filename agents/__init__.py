@@ -1,7 +1,7 @@
 """Hand-written TD3 (Fujimoto et al. 2018) in Flax for batches of agents.
 
-Generic over environments with the gymnax-1.0-style contract (reset, step with
-auto-reset and info["final_obs"], step_env, default_params, Box spaces).
+Generic over environments with the gymnax 1.x contract (reset, step with
+auto-reset and info["final_observation"], step_env, default_params, Box spaces).
 """
 
 from agents.buffer import ReplayBuffer, buffer_nbytes

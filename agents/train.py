@@ -35,12 +35,13 @@ def _act(config: TD3Config, nets: Nets, state: TrainState, uniform: jax.Array,
 
 
 def _env_step(config, nets, env, env_params, state: TrainState, draws, key):
-    """Act, step the env (auto-reset), store (o, a, r*scale, final_obs, term)."""
+    """Act, step the env (auto-reset), store (o, a, r*scale, final obs, term)."""
     a = _act(config, nets, state, draws["uniform"], draws["explore"])
     obs, env_state, reward, term, trunc, info = env.step(
         key, state.env_state, state.scaling.action(a), env_params)
     scaled = jnp.asarray(reward, jnp.float32) * config.reward_scale
-    buf = buffer_add(state.buffer, state.obs, a, scaled, info["final_obs"], term)
+    buf = buffer_add(state.buffer, state.obs, a, scaled, info["final_observation"],
+                     term)
     done = term | trunc
     ep_ret = state.episode_return + reward
     stats = {"episodes": done.astype(jnp.float32),

@@ -1,9 +1,11 @@
-"""SoaringEnv: the paper's soaring task with the gymnax 1.0 contract.
+"""SoaringEnv: the paper's soaring task with the gymnax 1.x contract.
 
 ``reset(key, params) -> (obs, state)``;
 ``step(key, state, action, params) -> (obs, state, reward, terminated, truncated,
-info)`` auto-resets (``info["final_obs"]`` keeps the observation reached before the
-reset); ``step_env`` is the same step without the reset, for gradients.
+info)`` auto-resets; as in gymnax 1.x, ``info["final_observation"]`` keeps the
+observation reached before the reset and ``info["terminated"]`` /
+``info["truncated"]`` repeat the flags. ``step_env`` is the same step without the
+reset, for gradients.
 
 Action in [-1, 1]^2 -> (pitch, roll) setpoints times (pitch_limit, roll_limit), held
 for one agent step (1 s) by the PI-feedforward controller. Reward (eq. 12): specific
@@ -153,7 +155,8 @@ class SoaringEnv:
         )
         obs_reset, state_reset = self.reset(key_reset, params)
         done = terminated | truncated
-        info = dict(info, final_obs=obs)
+        info = dict(info, final_observation=obs, terminated=terminated,
+                    truncated=truncated)
         state_out = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_reset,
                                  new_state)
         obs_out = jnp.where(done, obs_reset, obs)

@@ -93,10 +93,10 @@ class PendulumEnv:
         terminated = jnp.zeros((), bool)
         truncated = s.t >= params.max_steps_in_episode
         reward = (-cost).astype(jnp.float32)
-        return obs, s, reward, terminated, truncated, {"final_obs": obs}
+        return obs, s, reward, terminated, truncated, {"final_observation": obs}
 
     def step(self, key, state: PendulumState, action: jax.Array, params):
-        """`step_env`, then a reset when the episode ended (info['final_obs'])."""
+        """`step_env`, then a reset when the episode ended (gymnax 1.x info)."""
         k_step, k_reset = jax.random.split(key)
         obs, s, reward, term, trunc, info = self.step_env(k_step, state, action,
                                                           params)
@@ -104,4 +104,4 @@ class PendulumEnv:
         done = term | trunc
         s = jax.tree.map(lambda a, b: jnp.where(done, a, b), s_r, s)
         obs_new = jnp.where(done, obs_r, obs)
-        return obs_new, s, reward, term, trunc, {"final_obs": obs}
+        return obs_new, s, reward, term, trunc, {"final_observation": obs}

@@ -70,9 +70,13 @@ def test_step_outputs(env, jit_step):
     assert terminated.dtype == jnp.bool_ and truncated.dtype == jnp.bool_
     assert int(state2.step) == 1
     assert not bool(terminated) and not bool(truncated)
-    for name in ("final_obs", "cues", "cues_si", "altitude", "airspeed", "pos_ned"):
+    for name in ("final_observation", "terminated", "truncated", "cues", "cues_si",
+                 "altitude", "airspeed", "pos_ned"):
         assert name in info, name
-    np.testing.assert_array_equal(np.asarray(info["final_obs"]), np.asarray(obs))
+    np.testing.assert_array_equal(np.asarray(info["final_observation"]),
+                                  np.asarray(obs))
+    assert bool(info["terminated"]) == bool(terminated)
+    assert bool(info["truncated"]) == bool(truncated)
     assert bool(env.observation_space(params).contains(obs))
 
 
@@ -120,8 +124,8 @@ def test_auto_reset_on_truncation(env, jit_step):
     np.testing.assert_allclose(np.asarray(obs), np.asarray(obs0), rtol=1e-6)
     np.testing.assert_allclose(np.asarray(new.flight.pos_ned),
                                np.asarray(state0.flight.pos_ned))
-    # final_obs keeps the observation reached before the reset.
-    assert not np.allclose(np.asarray(info["final_obs"]), np.asarray(obs0))
+    # final_observation keeps the observation reached before the reset.
+    assert not np.allclose(np.asarray(info["final_observation"]), np.asarray(obs0))
 
 
 def test_step_env_does_not_reset(env, counted_step):

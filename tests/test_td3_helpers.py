@@ -63,7 +63,7 @@ class CountEnv:
         obs = jnp.full((12,), s.t, jnp.float32)
         reward = 1.0 + 0.0 * action[0]
         term = s.t >= params.n
-        return obs, s, reward, term, jnp.zeros((), bool), {"final_obs": obs}
+        return obs, s, reward, term, jnp.zeros((), bool), {"final_observation": obs}
 
     def step(self, key, state, action, params):
         obs, s, r, term, trunc, info = self.step_env(key, state, action, params)
