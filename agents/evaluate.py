@@ -16,6 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from agents import acting
+from agents.contract import Env
 from agents.networks import Actor
 from agents.spaces import Scaling
 from agents.td3 import TrainState, raw_key
@@ -49,59 +51,40 @@ def act(policy: Policy, obs: jax.Array) -> jax.Array:
     return policy.scaling.action(module.apply(policy.actor, policy.scaling.obs(obs)))
 
 
-def _step(policy, env, params, carry, key):
-    env_state, obs, ret, alive = carry
-    action = act(policy, obs)
-    obs2, env_state2, reward, term, trunc, info = env.step_env(
-        key, env_state, action, params)
-    reward = jnp.asarray(reward, jnp.float32)
-    keep = lambda new, old: jnp.where(alive, new, old)  # noqa: E731
-    env_state2 = jax.tree.map(keep, env_state2, env_state)
-    ret = ret + jnp.where(alive, reward, 0.0)
-    new_alive = alive & ~(term | trunc)
-    record = {"obs": obs, "action": action, "reward": reward, "info": info,
-              "valid": alive, "terminated": term & alive, "truncated": trunc & alive}
-    return (env_state2, keep(obs2, obs), ret, new_alive), record
+def policy_pilot(policy: Policy):
+    """The policy as an agents.acting pilot: acts on the observation alone."""
+    def pilot(pilot_state, obs, env_state, key):
+        return act(policy, obs), pilot_state, {}
+
+    return pilot
 
 
-def rollout_one(policy: Policy, env: Any, params: Any, key: jax.Array,
+def rollout_one(policy: Policy, env: Env, params: Any, key: jax.Array,
                 max_steps: int | None = None, trajectory: bool = False):
     """One episode with env.step_env until terminated or truncated.
 
-    Returns (return, trajectory or None). trajectory (needs max_steps): per step
-    obs (before the action), action (env units), reward, info, valid (the step
-    belongs to the episode), terminated, truncated; arrays of leading size
-    max_steps. Without trajectory and max_steps, loops until the episode ends.
+    Returns (return float32, trajectory or None). trajectory (needs max_steps):
+    per step obs (before the action), action (env units), reward (float32), info,
+    valid (the step belongs to the episode), terminated, truncated; arrays of
+    leading size max_steps. Without trajectory and max_steps, loops until the
+    episode ends.
     """
     k_reset, k_loop = jax.random.split(raw_key(key))
-    obs, env_state = env.reset(k_reset, params)
-    carry = (env_state, obs, jnp.zeros((), jnp.float32), jnp.ones((), bool))
+    flight = acting.start(env, params, k_reset)
+    pilot = policy_pilot(policy)
     if trajectory:
-        keys = jax.random.split(k_loop, max_steps)
-        carry, traj = jax.lax.scan(
-            lambda c, k: _step(policy, env, params, c, k), carry, keys)
-        return carry[2], traj
-    limit = jnp.iinfo(jnp.int32).max if max_steps is None else max_steps
-
-    def body(c):
-        inner, t, k = c
-        k, k_step = jax.random.split(k)
-        inner, _ = _step(policy, env, params, inner, k_step)
-        return inner, t + 1, k
-
-    def cond(c):
-        return c[0][3] & (c[1] < limit)
-
-    carry, _, _ = jax.lax.while_loop(cond, body, (carry, jnp.zeros((), jnp.int32),
-                                                  k_loop))
-    return carry[2], None
+        flight, rec = acting.unroll(env, params, pilot, flight, k_loop, max_steps)
+        rec = {k: v for k, v in rec.items() if k != "extras"}
+        return flight.ret, dict(rec, reward=rec["reward"].astype(jnp.float32))
+    flight = acting.unroll_until_done(env, params, pilot, flight, k_loop, max_steps)
+    return flight.ret, None
 
 
 def _policy_batch_shape(policy: Policy) -> tuple[int, ...]:
     return tuple(policy.scaling.obs_offset.shape[:-1])
 
 
-def _params_batch_shape(env: Any, params: Any) -> tuple[int, ...]:
+def _params_batch_shape(env: Env, params: Any) -> tuple[int, ...]:
     """Broadcast of every leaf's leading axes beyond env.default_params' leaf."""
     ref = env.default_params
     shapes = jax.tree.leaves(jax.tree.map(
@@ -122,7 +105,7 @@ def _flatten(tree: Any, ref: Any, shape: tuple[int, ...]) -> Any:
     return jax.tree.map(one, tree, ref)
 
 
-def _make_batched_rollouts(env: Any, max_steps: int | None, trajectories: bool):
+def _make_batched_rollouts(env: Env, max_steps: int | None, trajectories: bool):
     def one(pol, par, k):
         return rollout_one(pol, env, par, k, max_steps, trajectories)
 
@@ -132,16 +115,18 @@ def _make_batched_rollouts(env: Any, max_steps: int | None, trajectories: bool):
 _cached_rollouts = functools.lru_cache(maxsize=16)(_make_batched_rollouts)
 
 
-def _batched_rollouts(env: Any, max_steps: int | None, trajectories: bool):
-    """jit(vmap over pairs of vmap over episodes); one per (env, max_steps,
-    trajectories), so repeated calls with new values reuse the compiled code."""
+def batched_rollouts(env: Env, max_steps: int | None, trajectories: bool):
+    """The compiled flyer f(policies (n,), env params (n,), keys (n, episodes, 2))
+    -> (returns (n, episodes), trajectories or None): jit(vmap over pairs of vmap
+    over episodes) of rollout_one. The one cache of compiled rollouts: one per
+    (env, max_steps, trajectories), so calls with new values reuse the code."""
     try:
         return _cached_rollouts(env, max_steps, trajectories)
     except TypeError:  # an unhashable env: compile for this call only
         return _make_batched_rollouts(env, max_steps, trajectories)
 
 
-def evaluate_batch(policy: TrainState | Policy, env: Any, env_params: Any,
+def evaluate_batch(policy: TrainState | Policy, env: Env, env_params: Any,
                    key: jax.Array, *, episodes: int = 1, max_steps: int | None = None,
                    trajectories: bool = False) -> dict[str, Any]:
     """Fly every (policy, env_params) pair of the broadcast batch `episodes` times.
@@ -164,8 +149,8 @@ def evaluate_batch(policy: TrainState | Policy, env: Any, env_params: Any,
     flat_par = _flatten(env_params, env.default_params, shape)
     keys = jax.random.split(raw_key(key), n * episodes).reshape(n, episodes, -1)
 
-    ret, traj = _batched_rollouts(env, max_steps, trajectories)(flat_pol, flat_par,
-                                                                 keys)
+    ret, traj = batched_rollouts(env, max_steps, trajectories)(flat_pol, flat_par,
+                                                                keys)
     unflat = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
     out = {"returns": unflat(ret)}
     if trajectories:
@@ -173,7 +158,7 @@ def evaluate_batch(policy: TrainState | Policy, env: Any, env_params: Any,
     return out
 
 
-def evaluate(state: TrainState | Policy, env: Any, env_params: Any, key: jax.Array,
+def evaluate(state: TrainState | Policy, env: Env, env_params: Any, key: jax.Array,
              episodes: int = 10, max_steps: int | None = None) -> jax.Array:
     """Deterministic-policy episode returns, shape (*B, episodes) (see evaluate_batch).
 

@@ -8,9 +8,7 @@ from glider_jax.cues import CUE_NAMES, CUE_UNITS, NUM_CUES
 from glider_jax.env import Box, EnvState, SoaringEnv, cue_mask_from_names
 from glider_jax.env_params import EnvParams, make_env_params
 from glider_jax.flight import fly
-from glider_jax.optimal import OptimumResult, optimise_episode, optimise_starts
 from glider_jax.state import FlightState
-from glider_jax.thermalling import ThermallingPilot, fly_pilot
 from glider_jax.trim import trim_glide
 from glider_jax.updraft import GaussianUpdraft, StillAir, UniformWind
 
@@ -23,17 +21,12 @@ __all__ = [
     "EnvParams",
     "EnvState",
     "FlightState",
-    "OptimumResult",
     "GaussianUpdraft",
     "SoaringEnv",
     "StillAir",
-    "ThermallingPilot",
     "UniformWind",
     "cue_mask_from_names",
     "fly",
-    "fly_pilot",
     "make_env_params",
-    "optimise_episode",
-    "optimise_starts",
     "trim_glide",
 ]

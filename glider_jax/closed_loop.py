@@ -9,13 +9,18 @@ from glider_jax.aerodynamics import air_data_components
 from glider_jax.airframe import Airframe
 from glider_jax.controller import attitude_control_components, integral_limits
 from glider_jax.dynamics import (
-    _flight_components,
-    _flight_from_components,
     air_relative_velocity_components,
     flight_derivative_components,
 )
 from glider_jax.integrate import rk4_step
-from glider_jax.state import FlightState, dcm_from_trig, euler_trig
+from glider_jax.state import (
+    EULER,
+    FlightState,
+    dcm_from_trig,
+    euler_trig,
+    flight_from_components,
+    flight_to_components,
+)
 
 
 def _closed_loop_derivative_components(af: Airframe, field, y, setpoints, t):
@@ -28,7 +33,7 @@ def _closed_loop_derivative_components(af: Airframe, field, y, setpoints, t):
     flight = y[:12]
     theta_sp, phi_sp = setpoints
     keep = _fusion_boundary(t)
-    trig = keep(euler_trig(*flight[6:9]))
+    trig = keep(euler_trig(*flight[EULER]))
     c_nb = dcm_from_trig(trig)
     vel_air = air_relative_velocity_components(field, c_nb, flight, t)
     air = keep(air_data_components(*vel_air))
@@ -73,9 +78,9 @@ def closed_loop_derivative(
     """
     flight, integral = y
     d = _closed_loop_derivative_components(
-        af, field, (*_flight_components(flight), integral[..., 0], integral[..., 1]),
+        af, field, (*flight_to_components(flight), integral[..., 0], integral[..., 1]),
         (setpoints[..., 0], setpoints[..., 1]), t)
-    return _flight_from_components(d[:12]), jnp.stack(d[12:], axis=-1)
+    return flight_from_components(d[:12]), jnp.stack(d[12:], axis=-1)
 
 
 def hold_setpoints(
@@ -88,11 +93,15 @@ def hold_setpoints(
     *,
     dt: float,
     substeps: int,
+    remat: bool = False,
 ) -> tuple[FlightState, jax.Array]:
     """Fly ``substeps`` RK4 steps of ``dt`` s holding the setpoints (theta, phi).
 
     The integrators are clamped after each step (anti-windup). Returns the flight
-    state and the integrals at t0 + substeps * dt.
+    state and the integrals at t0 + substeps * dt. ``remat``: checkpoint each RK4
+    step (jax.checkpoint), so reverse-mode gradients through long flights keep
+    one state per RK4 step instead of every intermediate (about 4 forward passes
+    of compute); the values are the same either way.
 
     The loop carries the state as a tuple of 14 component arrays (not (..., 3)
     vectors), so that under vmap every operation is a contiguous elementwise one.
@@ -108,9 +117,9 @@ def hold_setpoints(
         return (*y[:12], jnp.clip(y[12], -lim_theta, lim_theta),
                 jnp.clip(y[13], -lim_phi, lim_phi))
 
-    y0 = (*_flight_components(flight), integral[..., 0], integral[..., 1])
-    y = jax.lax.fori_loop(0, substeps, body, y0)
-    return _flight_from_components(y[:12]), jnp.stack(y[12:], axis=-1)
+    y0 = (*flight_to_components(flight), integral[..., 0], integral[..., 1])
+    y = jax.lax.fori_loop(0, substeps, jax.checkpoint(body) if remat else body, y0)
+    return flight_from_components(y[:12]), jnp.stack(y[12:], axis=-1)
 
 
 def zero_integral(like: jax.Array) -> jax.Array:

@@ -10,6 +10,7 @@ and tau by K = 100 (paper section 2.4), so their observed units are 0.01 m/s^2 a
 
 from __future__ import annotations
 
+import enum
 import math
 
 import jax
@@ -30,6 +31,8 @@ CUE_UNITS: tuple[str, ...] = (
     "0.01 m/s^2", "m/s", "0.01 m/s",
 )
 NUM_CUES = len(CUE_NAMES)
+#: Named positions in the (12,) cue vector: ``cues[CUE.V_a]`` is the airspeed.
+CUE = enum.IntEnum("CUE", {name: i for i, name in enumerate(CUE_NAMES)})
 #: The paper's scale factor on a_w and tau (section 2.4).
 CUE_GAIN_K = 100.0
 CUE_SCALE = tuple(CUE_GAIN_K if n in ("a_w", "tau") else 1.0 for n in CUE_NAMES)
@@ -79,5 +82,5 @@ def cue_bounds(
         jnp.asarray(math.pi), CUE_GAIN_K * grad_max * speed, w_max + 0.0,
         CUE_GAIN_K * grad_max * af.span,
     ]).astype(jnp.result_type(float))
-    low = -high.at[4].set(0.0)
+    low = -high.at[CUE.V_a].set(0.0)
     return low, high

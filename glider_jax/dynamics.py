@@ -10,21 +10,22 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-# aero_forces_moments, body_to_ned and euler_rates stay importable from here.
-from glider_jax.aerodynamics import (  # noqa: F401
+from glider_jax.aerodynamics import (
     AirData,
     aero_force_moment_components,
-    aero_forces_moments,
     air_data_components,
 )
 from glider_jax.airframe import Airframe
-from glider_jax.state import (  # noqa: F401
+from glider_jax.state import (
+    EULER,
+    POS,
+    RATES,
     FlightState,
-    body_to_ned,
     dcm_from_trig,
-    euler_rates,
     euler_rates_from_trig,
     euler_trig,
+    flight_from_components,
+    flight_to_components,
     rotate_components,
     rotate_transpose_components,
 )
@@ -33,15 +34,6 @@ from glider_jax.updraft import updraft_velocity
 
 def _unstack3(v: jax.Array):
     return v[..., 0], v[..., 1], v[..., 2]
-
-
-def gravity_body(af: Airframe, euler: jax.Array) -> jax.Array:
-    """Gravitational acceleration in body axes (..., 3), m/s^2."""
-    phi, theta = euler[..., 0], euler[..., 1]
-    ct = jnp.cos(theta)
-    return af.gravity * jnp.stack(
-        [-jnp.sin(theta), jnp.sin(phi) * ct, jnp.cos(phi) * ct], axis=-1
-    )
 
 
 def angular_acceleration_components(af: Airframe, p, q, r, lm, mm, nm):
@@ -59,14 +51,6 @@ def angular_acceleration_components(af: Airframe, p, q, r, lm, mm, nm):
     q_dot = rhs_y / iyy
     r_dot = (ixz * rhs_x + ixx * rhs_z) / det
     return p_dot, q_dot, r_dot
-
-
-def angular_acceleration(af: Airframe, rates: jax.Array, moment: jax.Array):
-    """d(p, q, r)/dt from I w_dot = M - w x (I w), with the Ixz product (eq. 2)."""
-    return jnp.stack(
-        angular_acceleration_components(af, *_unstack3(rates), *_unstack3(moment)),
-        axis=-1,
-    )
 
 
 def rigid_body_derivative_components(af: Airframe, trig, y, force, moment, c_nb=None):
@@ -93,20 +77,6 @@ def rigid_body_derivative_components(af: Airframe, trig, y, force, moment, c_nb=
     return (*pos_dot, *vel_dot, *euler_dot, *rates_dot)
 
 
-def _flight_components(state: FlightState):
-    return (*_unstack3(state.pos_ned), *_unstack3(state.vel_body),
-            *_unstack3(state.euler), *_unstack3(state.rates))
-
-
-def _flight_from_components(y) -> FlightState:
-    return FlightState(
-        pos_ned=jnp.stack(y[0:3], axis=-1),
-        vel_body=jnp.stack(y[3:6], axis=-1),
-        euler=jnp.stack(y[6:9], axis=-1),
-        rates=jnp.stack(y[9:12], axis=-1),
-    )
-
-
 def rigid_body_derivative(
     af: Airframe, state: FlightState, force_body: jax.Array, moment_body: jax.Array
 ) -> FlightState:
@@ -114,9 +84,9 @@ def rigid_body_derivative(
 
     Gravity is added here; ``force_body`` is the aerodynamic force only.
     """
-    y = _flight_components(state)
-    return _flight_from_components(rigid_body_derivative_components(
-        af, euler_trig(*y[6:9]), y, _unstack3(force_body), _unstack3(moment_body)))
+    y = flight_to_components(state)
+    return flight_from_components(rigid_body_derivative_components(
+        af, euler_trig(*y[EULER]), y, _unstack3(force_body), _unstack3(moment_body)))
 
 
 def _wind_components(field, x, y, z, t):
@@ -129,13 +99,6 @@ def wingtip_position_components(af: Airframe, c_nb, x, y, z):
     left = (x - half[0], y - half[1], z - half[2])
     right = (x + half[0], y + half[1], z + half[2])
     return left, right
-
-
-def wingtip_positions(af: Airframe, state: FlightState) -> tuple[jax.Array, jax.Array]:
-    """NED positions (m) of the left and right wingtips, at -+b/2 on body y."""
-    c_nb = dcm_from_trig(euler_trig(*_unstack3(state.euler)))
-    left, right = wingtip_position_components(af, c_nb, *_unstack3(state.pos_ned))
-    return jnp.stack(left, axis=-1), jnp.stack(right, axis=-1)
 
 
 def wingtip_updraft_difference_components(af: Airframe, field, c_nb, x, y, z, t):
@@ -156,14 +119,14 @@ def wingtip_updraft_difference(
 
 def air_relative_velocity_components(field, c_nb, y, t):
     """(u, v, w) air-relative in body axes from the 12-tuple state and C_nb tuples."""
-    wind_body = rotate_transpose_components(c_nb, *_wind_components(field, *y[0:3], t))
+    wind_body = rotate_transpose_components(c_nb, *_wind_components(field, *y[POS], t))
     return y[3] - wind_body[0], y[4] - wind_body[1], y[5] - wind_body[2]
 
 
 def air_relative_velocity(field, state: FlightState, t: jax.Array) -> jax.Array:
     """Air-relative velocity in body axes (..., 3): ground velocity minus wind."""
-    y = _flight_components(state)
-    c_nb = dcm_from_trig(euler_trig(*y[6:9]))
+    y = flight_to_components(state)
+    c_nb = dcm_from_trig(euler_trig(*y[EULER]))
     return jnp.stack(air_relative_velocity_components(field, c_nb, y, t), axis=-1)
 
 
@@ -178,16 +141,16 @@ def flight_derivative_components(af: Airframe, field, y, surfaces, t, trig=None,
     moment tuples (see ``closed_loop``: an exact no-op that steers XLA's fusion).
     """
     if trig is None:
-        trig = euler_trig(*y[6:9])
+        trig = euler_trig(*y[EULER])
     if c_nb is None:
         c_nb = dcm_from_trig(trig)
     if vel_air is None:
         vel_air = air_relative_velocity_components(field, c_nb, y, t)
     if air is None:
         air = air_data_components(*vel_air)
-    gust_p = wingtip_updraft_difference_components(af, field, c_nb, *y[0:3], t
+    gust_p = wingtip_updraft_difference_components(af, field, c_nb, *y[POS], t
                                                    ) / af.span
-    force, moment = aero_force_moment_components(af, air, y[9:12], gust_p, surfaces)
+    force, moment = aero_force_moment_components(af, air, y[RATES], gust_p, surfaces)
     if boundary is not None:
         force, moment = boundary(force), boundary(moment)
     return (rigid_body_derivative_components(af, trig, y, force, moment, c_nb=c_nb),
@@ -199,6 +162,6 @@ def flight_derivative(
 ) -> tuple[FlightState, AirData, jax.Array]:
     """State derivative in a wind field, with the air data and aero force (N)."""
     d, air, force = flight_derivative_components(
-        af, field, _flight_components(state), _unstack3(surfaces), t)
+        af, field, flight_to_components(state), _unstack3(surfaces), t)
     ad = AirData(airspeed=air[0], alpha=air[1], beta=air[2])
-    return _flight_from_components(d), ad, jnp.stack(force, axis=-1)
+    return flight_from_components(d), ad, jnp.stack(force, axis=-1)

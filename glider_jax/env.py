@@ -24,7 +24,14 @@ import numpy as np
 from flax import struct
 
 from glider_jax.closed_loop import hold_setpoints, zero_integral
-from glider_jax.cues import NUM_CUES, cue_bounds, cue_index, cues_si, scale_cues
+from glider_jax.cues import (
+    CUE,
+    NUM_CUES,
+    cue_bounds,
+    cue_index,
+    cues_si,
+    scale_cues,
+)
 from glider_jax.env_params import EnvParams
 from glider_jax.state import FlightState, ned_to_body_vector
 
@@ -67,9 +74,22 @@ def start_state(params: EnvParams) -> FlightState:
                        rates=jnp.zeros(3, dtype))
 
 
-def specific_energy(params: EnvParams, cues: jax.Array, flight: FlightState):
-    """g h + V_a^2 / 2 in J/kg (the paper's reward uses the airspeed V_a)."""
-    return params.airframe.gravity * flight.altitude + 0.5 * cues[4] ** 2
+def specific_energy(params: EnvParams, altitude: jax.Array, airspeed: jax.Array):
+    """g h + V_a^2 / 2 in J/kg (eq. 12; the paper's reward uses the airspeed V_a).
+
+    altitude m, airspeed m/s; the one definition the env's reward and the optimum
+    both use."""
+    return params.airframe.gravity * altitude + 0.5 * airspeed ** 2
+
+
+def envelope_exceeded(params: EnvParams, altitude: jax.Array, airspeed: jax.Array,
+                      alpha: jax.Array) -> jax.Array:
+    """The paper's break conditions (section 2.3.3, eq. 3): h < min_altitude m,
+    V_a outside [min_airspeed, max_airspeed] m/s or alpha > max_alpha rad."""
+    return ((altitude < params.min_altitude)
+            | (airspeed < params.min_airspeed)
+            | (airspeed > params.max_airspeed)
+            | (alpha > params.max_alpha))
 
 
 class SoaringEnv:
@@ -137,8 +157,9 @@ class SoaringEnv:
         )
         new_state = EnvState(flight=flight, integral=integral, step=state.step + 1)
         cues = self.cues(params, new_state)
-        reward = (specific_energy(params, cues, flight)
-                  - specific_energy(params, cues_before, state.flight))
+        reward = (specific_energy(params, flight.altitude, cues[CUE.V_a])
+                  - specific_energy(params, state.flight.altitude,
+                                    cues_before[CUE.V_a]))
         terminated = self.is_terminal(params, cues, flight) | ~jnp.isfinite(reward)
         truncated = (new_state.step >= params.episode_steps) & ~terminated
         reward = jnp.where(jnp.isfinite(reward), reward, 0.0)
@@ -164,12 +185,10 @@ class SoaringEnv:
 
     @staticmethod
     def is_terminal(params: EnvParams, cues: jax.Array, flight: FlightState):
-        """Break conditions (paper section 2.3.3, eq. 3) on SI cues (12,)."""
-        airspeed, alpha = cues[4], cues[5]
-        return ((flight.altitude < params.min_altitude)
-                | (airspeed < params.min_airspeed)
-                | (airspeed > params.max_airspeed)
-                | (alpha > params.max_alpha)
+        """Break conditions (envelope_exceeded) on SI cues (12,), or a non-finite
+        cue."""
+        return (envelope_exceeded(params, flight.altitude, cues[CUE.V_a],
+                                  cues[CUE.alpha])
                 | ~jnp.all(jnp.isfinite(cues)))
 
     @staticmethod
@@ -178,7 +197,7 @@ class SoaringEnv:
             "cues": scale_cues(cues),
             "cues_si": cues,
             "altitude": flight.altitude,
-            "airspeed": cues[4],
+            "airspeed": cues[CUE.V_a],
             "pos_ned": flight.pos_ned,
             "euler": flight.euler,
             "setpoints": setpoints,

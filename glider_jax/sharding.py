@@ -26,6 +26,7 @@ import os
 import re
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
@@ -71,6 +72,14 @@ def batch_mesh(devices=None, axis_name: str = BATCH_AXIS) -> Mesh:
     return Mesh(np.asarray(devices), (axis_name,))
 
 
+def dividing_mesh(n: int, axis_name: str = BATCH_AXIS, devices=None) -> Mesh:
+    """A 1-D mesh over the most of ``devices`` (default: every global device, all
+    hosts included) whose count divides a batch of ``n``, so no padding is needed."""
+    devices = jax.devices() if devices is None else list(devices)
+    count = max(d for d in range(1, len(devices) + 1) if n % d == 0)
+    return batch_mesh(devices[:count], axis_name)
+
+
 def batch_sharding(mesh: Mesh, axis_name: str = BATCH_AXIS) -> NamedSharding:
     """Leading axis split over ``axis_name``, the other axes whole."""
     return NamedSharding(mesh, PartitionSpec(axis_name))
@@ -81,9 +90,16 @@ def replicated(mesh: Mesh) -> NamedSharding:
     return NamedSharding(mesh, PartitionSpec())
 
 
+def _place(host: np.ndarray, sharding: NamedSharding) -> jax.Array:
+    """A global array from a host array that every process holds whole: each
+    process fills its own devices' shards (so it works across hosts too)."""
+    return jax.make_array_from_callback(host.shape, sharding, lambda idx: host[idx])
+
+
 def shard_batch(tree, mesh: Mesh, axis_name: str = BATCH_AXIS):
     """Place every array leaf of ``tree`` with its leading (batch) axis split over
-    the mesh; 0-d leaves are replicated.
+    the mesh; 0-d leaves are replicated. Every process must hold the whole tree
+    (as when each builds it from the same spec); the mesh may span several hosts.
 
     Raises ValueError naming the leaf when a leading axis does not divide evenly
     (pad the batch to a multiple of ``mesh.shape[axis_name]``).
@@ -92,16 +108,16 @@ def shard_batch(tree, mesh: Mesh, axis_name: str = BATCH_AXIS):
     split, whole = batch_sharding(mesh, axis_name), replicated(mesh)
 
     def place(path, leaf):
-        arr = leaf if isinstance(leaf, jax.Array) else np.asarray(leaf)
-        if arr.ndim == 0:
-            return jax.device_put(arr, whole)
-        if arr.shape[0] % n:
+        host = np.asarray(leaf)
+        if host.ndim == 0:
+            return _place(host, whole)
+        if host.shape[0] % n:
             raise ValueError(
                 f"leaf {jax.tree_util.keystr(path) or '<root>'} has leading axis "
-                f"{arr.shape[0]}, which does not split over {n} devices: the "
+                f"{host.shape[0]}, which does not split over {n} devices: the "
                 f"allowed sizes are multiples of {n}"
             )
-        return jax.device_put(arr, split)
+        return _place(host, split)
 
     return jax.tree_util.tree_map_with_path(place, tree)
 
@@ -109,4 +125,9 @@ def shard_batch(tree, mesh: Mesh, axis_name: str = BATCH_AXIS):
 def replicate(tree, mesh: Mesh):
     """Place every array leaf of ``tree`` whole on every device of the mesh."""
     whole = replicated(mesh)
-    return jax.tree.map(lambda leaf: jax.device_put(leaf, whole), tree)
+    return jax.tree.map(lambda leaf: _place(np.asarray(leaf), whole), tree)
+
+
+def stack_trees(trees):
+    """Stack a list of equal pytrees (e.g. EnvParams) along a new leading axis."""
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)

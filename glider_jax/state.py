@@ -28,6 +28,31 @@ class FlightState:
         return -self.pos_ned[..., 2]
 
 
+#: The component form of a FlightState: a 12-tuple of arrays (x, y, z, u, v, w,
+#: phi, theta, psi, p, q, r). Under vmap each operation on it is a contiguous
+#: elementwise one, which is why the integrators carry this form. Named slices:
+POS = slice(0, 3)
+VEL = slice(3, 6)
+EULER = slice(6, 9)
+RATES = slice(9, 12)
+
+
+def flight_to_components(state: FlightState) -> tuple[jax.Array, ...]:
+    """The 12-tuple (POS, VEL, EULER, RATES) of a FlightState, each (...,)."""
+    return (*_unstack3(state.pos_ned), *_unstack3(state.vel_body),
+            *_unstack3(state.euler), *_unstack3(state.rates))
+
+
+def flight_from_components(y) -> FlightState:
+    """The FlightState of a 12-tuple (see flight_to_components)."""
+    return FlightState(
+        pos_ned=jnp.stack(y[POS], axis=-1),
+        vel_body=jnp.stack(y[VEL], axis=-1),
+        euler=jnp.stack(y[EULER], axis=-1),
+        rates=jnp.stack(y[RATES], axis=-1),
+    )
+
+
 def cos_sin(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(cos x, sin x), bit-identical to ``jnp.cos``/``jnp.sin``, from one exp(i x).
 

@@ -6,7 +6,6 @@ Every rollout of a stage flies in one vmapped call of agents.evaluate_batch.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field
 
 import jax
@@ -14,12 +13,12 @@ import jax.numpy as jnp
 import numpy as np
 
 import agents
-from agents.evaluate import rollout_one
+from agents.evaluate import batched_rollouts
 from glider_jax import CUE_NAMES, SoaringEnv
-from sweeps.distributed import agent_mesh, agent_sharding, shard_agents
+from glider_jax.sharding import shard_batch, stack_trees
+from sweeps.distributed import AGENT_AXIS, agent_mesh
 from sweeps.progress import Progress
 from sweeps.spec import AgentSpec
-from sweeps.trees import stack_trees
 
 #: Rollouts per compiled evaluation call.
 BLOCK = 256
@@ -42,14 +41,15 @@ class RolloutBatch:
         return len(self.agent_index)
 
 
-@functools.lru_cache(maxsize=8)
 def _flyer(env, episode_steps: int):
-    """One compiled function flying a block of (policy, params, key) rollouts."""
+    """agents' one cached compiled flyer, for one episode per (policy, params)."""
+    flyer = batched_rollouts(env, episode_steps, True)
 
-    def one(pol, params, key):
-        return rollout_one(pol, env, params, key, episode_steps, True)
+    def fly_block(pol, params, keys):
+        ret, traj = flyer(pol, params, keys[:, None])
+        return jax.tree.map(lambda x: x[:, 0], (ret, traj))
 
-    return jax.jit(jax.vmap(one))
+    return fly_block
 
 
 def _pad(tree, n: int):
@@ -72,7 +72,7 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
     """
     env = env or SoaringEnv()
     flyer = _flyer(env, episode_steps)
-    sharding = agent_sharding(agent_mesh(block))
+    mesh = agent_mesh(block)
     pol_all = agents.policy_of(policy)
     n = len(batch)
     keys = jax.random.split(key, n)
@@ -83,7 +83,7 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
         idx = jnp.asarray(batch.agent_index[lo:hi])
         chunk = (jax.tree.map(lambda x, i=idx: x[i], pol_all),
                  stack_trees(batch.params[lo:hi]), keys[lo:hi])
-        ret, traj = flyer(*shard_agents(_pad(chunk, block), sharding))
+        ret, traj = flyer(*shard_batch(_pad(chunk, block), mesh, AGENT_AXIS))
         parts.append(jax.tree.map(lambda x, m=hi - lo: np.asarray(x[:m]),
                                   (ret, traj)))
         bar.update(b + 1, f"{hi}/{n} rollouts")

@@ -1,7 +1,7 @@
 """B2: the reachable bound R for each of the eight evaluation starts (STUDY.md).
 
 ``run_optimum(out_dir)`` optimises the 100 open-loop setpoint pairs from every start
-in one compiled call (glider_jax.optimal.optimise_starts) and writes
+in one compiled call (pilots.optimum.optimise_starts) and writes
 
 - ``optimum.csv``: one row per start: start_x, start_y (m), R (J/kg, exact), steps
   (the steps R sums), init_R (J/kg, the best initialisation), pitch_deg and
@@ -64,7 +64,7 @@ def run_optimum(out_dir: Path, *, restarts: int = 64, iterations: int | None = N
     out_dir, and return the CSV rows (dicts keyed by COLUMNS, R in J/kg).
 
     restarts: initialisations per start; iterations / fine_iterations: Adam steps of
-    the coarse / fine phase (None: glider_jax.optimal's defaults); key_seed: the
+    the coarse / fine phase (None: pilots.optimum's defaults); key_seed: the
     seed of the restarts' key. Raises FileExistsError if optimum.csv exists.
     """
     out_dir = Path(out_dir)
@@ -75,7 +75,7 @@ def run_optimum(out_dir: Path, *, restarts: int = 64, iterations: int | None = N
     import jax
 
     from glider_jax import make_env_params
-    from glider_jax.optimal import optimise_starts
+    from pilots.optimum import optimise_starts
 
     params = [make_env_params(start_x=x, start_y=y) for x, y in starts]
     t0 = time.perf_counter()

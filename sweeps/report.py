@@ -143,7 +143,7 @@ def write_report(run_path: Path) -> Path:
               "start. The optimum is the best R that gradient ascent on the 100 "
               "setpoints finds (run/optimum/): a lower bound on what the glider "
               "can reach, as tight as the preset's restarts and iterations allow. "
-              "The pilot is glider_jax.thermalling (ArduPilot's EKF and circling, "
+              "The pilot is pilots.thermalling (ArduPilot's EKF and circling, "
               "measured inputs only).", "",
               *_yardsticks(summary, optimum), "",
               "## Where we agree and where we differ", "", *_verdicts(summary),

@@ -74,7 +74,7 @@ class StudySpec:
     #: trims them; 0 and 4 are needed by Fig. 14).
     eval_starts: tuple[int, ...] = tuple(range(len(EVAL_STARTS)))
     #: B2, the optimum per start: restarts and Adam iterations (coarse, fine;
-    #: None = glider_jax.optimal's defaults).
+    #: None = pilots.optimum's defaults).
     optimum_restarts: int = 32
     optimum_iterations: int | None = None
     optimum_fine_iterations: int | None = None

@@ -13,6 +13,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from glider_jax.sharding import stack_trees
 from sweeps import aggregate, figures, report, selection
 from sweeps.evaluation import RolloutBatch, cue_candidates, fly, rows
 from sweeps.masking import masking_flights, own_cue_flights
@@ -21,7 +22,6 @@ from sweeps.results import write_csv, write_json, write_npz
 from sweeps.rundir import RunDir
 from sweeps.spec import EVAL_STARTS, StudySpec
 from sweeps.training import BatchTrainer, train_all
-from sweeps.trees import stack_trees
 
 AGENTS = "agents"
 OPTIMUM = "optimum"
@@ -116,7 +116,7 @@ def _with_selection(own_rows: list[dict], chosen: dict) -> list[dict]:
 def _pilot_flights(starts, key) -> tuple[list[dict], dict[str, np.ndarray]]:
     """B3: the classical thermalling pilot from the same starts, same air."""
     from glider_jax import SoaringEnv
-    from glider_jax.thermalling import ThermallingPilot, fly_pilot
+    from pilots.thermalling import ThermallingPilot, fly_pilot
     from sweeps.masking import eval_params
 
     env = SoaringEnv()

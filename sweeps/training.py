@@ -19,11 +19,11 @@ import numpy as np
 
 import agents
 from glider_jax import SoaringEnv
-from sweeps.distributed import AGENT_AXIS, agent_mesh, agent_sharding, shard_agents
+from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
+from sweeps.distributed import AGENT_AXIS, agent_mesh
 from sweeps.masking import eval_params
 from sweeps.progress import Progress
 from sweeps.spec import AgentSpec, StudySpec
-from sweeps.trees import stack_trees
 
 CHECKPOINTS = "checkpoints"
 #: The agents of a device train as this many vmapped groups, one after another.
@@ -76,8 +76,8 @@ class BatchTrainer:
         # Validate config against the env before anything compiles.
         agents.validate_config(self.config, self.env, self.env.default_params)
         self.mesh = agent_mesh(len(self.table))
-        self.sharding = agent_sharding(self.mesh)
-        self.params = shard_agents(self.params, self.sharding)
+        self.sharding = batch_sharding(self.mesh, AGENT_AXIS)
+        self.params = shard_batch(self.params, self.mesh, AGENT_AXIS)
         cfg, env, chunk = self.config, self.env, spec.chunk_steps
 
         def init_one(key, p):
@@ -109,7 +109,8 @@ class BatchTrainer:
                              out_specs=spec, check_vma=False)
 
     def init(self):
-        keys = shard_agents(agent_keys(self.spec, len(self.table)), self.sharding)
+        keys = shard_batch(agent_keys(self.spec, len(self.table)), self.mesh,
+                           AGENT_AXIS)
         return self._init(keys, self.params)
 
     def chunk(self, state):

@@ -1,4 +1,4 @@
-"""B2, glider_jax.optimal: the open-loop optimum through the simulator.
+"""B2, pilots.optimum: the open-loop optimum through the simulator.
 
 - The surrogate's hard R equals SoaringEnv.step_env's R (same physics step), with
   and without a break condition firing.
@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from glider_jax import make_env_params
-from glider_jax import optimal as op
+from pilots import optimum as op
 
 DEG = math.pi / 180.0
 KEY = jax.random.PRNGKey(0)

@@ -10,7 +10,7 @@ import pytest
 from glider_jax import GaussianUpdraft, SoaringEnv, UniformWind
 from glider_jax.airframe import Airframe
 from glider_jax.env_params import make_env_params
-from glider_jax.thermalling import (
+from pilots.thermalling import (
     ThermallingPilot,
     ekf_reset,
     ekf_update,

@@ -40,8 +40,10 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from agents import acting
 from glider_jax.aerodynamics import air_data, drag_coefficient
 from glider_jax.airframe import DEG, Airframe
+from glider_jax.cues import CUE
 from glider_jax.dynamics import air_relative_velocity
 from glider_jax.env import EnvState, SoaringEnv
 from glider_jax.state import body_to_ned_vector
@@ -451,34 +453,32 @@ def _act(pilot, ps: PilotState, env_state: EnvState, env_params, key):
 
 
 def fly_pilot(pilot: ThermallingPilot, env: SoaringEnv, env_params, key):
-    """One episode of env_params.episode_steps agent steps under lax.scan.
+    """One episode of env_params.episode_steps agent steps (agents.acting.unroll).
 
-    Returns (R, trajectory): R in J/kg, the rewards summed until the first
-    termination (inclusive); trajectory a dict of per-step arrays (leading axis
-    episode_steps): the state after the step (pos_ned m, airspeed m/s, altitude
-    m, euler rad, alpha rad), the action, reward J/kg, netto m/s, ekf_x,
-    thermalling and valid (the step belongs to the episode). Vmappable over
-    env_params and over the pilot's parameters.
+    Returns (R, trajectory): R in J/kg, the rewards summed until the episode ends
+    (the terminated step included); trajectory a dict of per-step arrays (leading
+    axis episode_steps): the state after the step (pos_ned m, airspeed m/s,
+    altitude m, euler rad, alpha rad), the action, reward J/kg, netto m/s, ekf_x,
+    thermalling and valid (the step belongs to the episode; after it the flight
+    stays frozen). Vmappable over env_params and over the pilot's parameters.
     """
     k_reset, k_loop = jax.random.split(key)
     _, env_state = env.reset(k_reset, env_params)
-    pilot_state = pilot.init(env_state, env_params)
-
-    def step(carry, k):
-        s, ps, ret, alive = carry
-        action, ps2 = pilot.act(ps, s, env_params, k)
-        _, s2, reward, term, trunc, info = env.step_env(k, s, action, env_params)
-        ret = ret + jnp.where(alive, reward, 0.0)
-        record = {"pos_ned": info["pos_ned"], "airspeed": info["airspeed"],
-                  "altitude": info["altitude"], "euler": info["euler"],
-                  "alpha": info["cues_si"][5], "action": action,
-                  "reward": reward, "netto": ps2.netto,
-                  "ekf_x": ps2.ekf_x, "thermalling": ps2.thermalling,
-                  "valid": alive}
-        return (s2, ps2, ret, alive & ~(term | trunc)), record
-
-    keys = jax.random.split(k_loop, env_params.episode_steps)
     dtype = env_state.flight.pos_ned.dtype
-    carry = (env_state, pilot_state, jnp.zeros((), dtype), jnp.ones((), bool))
-    (_, _, ret, _), traj = jax.lax.scan(step, carry, keys)
-    return ret, traj
+
+    def step(pilot_state, obs, state, k):
+        action, new = pilot.act(pilot_state, state, env_params, k)
+        extras = {"netto": new.netto, "ekf_x": new.ekf_x,
+                  "thermalling": new.thermalling}
+        return action, new, extras
+
+    flight = acting.start(env, env_params, k_reset, pilot.init(env_state, env_params),
+                          return_dtype=dtype)
+    flight, rec = acting.unroll(env, env_params, step, flight, k_loop,
+                                env_params.episode_steps)
+    info = rec["info"]
+    traj = {"pos_ned": info["pos_ned"], "airspeed": info["airspeed"],
+            "altitude": info["altitude"], "euler": info["euler"],
+            "alpha": info["cues_si"][..., CUE.alpha], "action": rec["action"],
+            "reward": rec["reward"], **rec["extras"], "valid": rec["valid"]}
+    return flight.ret, traj

@@ -5,7 +5,7 @@ From one start (an ``EnvParams``) find the ``episode_steps`` one-second setpoint
 ``SoaringEnv``) that maximise R, the sum of the eq. 12 rewards (J/kg) until the first
 terminated step, inclusive.
 
-Method (STUDY.md B2):
+Method (the study's B2, beyond the paper):
 
 - actions = tanh(z), z free; Adam on z, many restarts vmapped in one call;
 - the gradient comes from a smooth surrogate of R: every reward is weighted by a
@@ -40,13 +40,14 @@ import numpy as np
 import optax
 from flax import struct
 
+from agents import acting
 from glider_jax.aerodynamics import air_data
-from glider_jax.closed_loop import closed_loop_derivative, zero_integral
-from glider_jax.controller import clamp_integral
+from glider_jax.closed_loop import hold_setpoints, zero_integral
+from glider_jax.cues import CUE
 from glider_jax.dynamics import air_relative_velocity
-from glider_jax.env import SoaringEnv, start_state
+from glider_jax.env import SoaringEnv, envelope_exceeded, specific_energy, start_state
 from glider_jax.env_params import EnvParams
-from glider_jax.integrate import rk4_step
+from glider_jax.sharding import dividing_mesh, shard_batch, stack_trees
 
 DEG = math.pi / 180.0
 #: log-weight given to a step once the surrogate flight has left any sane envelope.
@@ -139,32 +140,32 @@ def rollout(params: EnvParams, actions: jax.Array) -> tuple[jax.Array, Trajector
 
     R sums the rewards up to the first terminated step, inclusive; the trajectory
     holds the state reached there for the rest of the episode, with rewards 0.
+    Flown by agents.acting.unroll with an open-loop pilot reading actions[t].
     """
     env = SoaringEnv()
     key = jax.random.PRNGKey(0)
-    _, state = env.reset(key, params)
-    cues0 = env.cues(params, state)
+    flight = acting.start(env, params, key, pilot_state=jnp.zeros((), jnp.int32),
+                          return_dtype=actions.dtype)
+    cues0 = env.cues(params, flight.env_state)
 
-    def body(carry, action):
-        state, alive = carry
-        _, new, reward, term, _, info = env.step_env(key, state, action, params)
-        state = jax.tree.map(lambda n, o: jnp.where(alive, n, o), new, state)
-        cues = info["cues_si"]
-        out = (reward * alive, alive, info["pos_ned"], info["altitude"], cues[4],
-               cues[5], info["euler"])
-        return (state, alive & ~term), out
+    def open_loop(t, obs, env_state, k):
+        return actions[t], t + 1, {}
 
-    alive0 = jnp.ones((), bool)
-    _, (reward, counted, pos, alt, vel, alpha, euler) = jax.lax.scan(
-        body, (state, alive0), actions)
+    _, rec = acting.unroll(env, params, open_loop, flight, key, actions.shape[0])
+    info, counted = rec["info"], rec["valid"]
+    reward = rec["reward"] * counted
 
     def first(x0, xs):
         return jnp.concatenate([jnp.asarray(x0, xs.dtype)[None], xs], axis=0)
 
-    fl = state.flight
-    traj = Trajectory(pos_ned=first(fl.pos_ned, pos), altitude=first(fl.altitude, alt),
-                      airspeed=first(cues0[4], vel), alpha=first(cues0[5], alpha),
-                      euler=first(fl.euler, euler), reward=reward, counted=counted)
+    fl = flight.env_state.flight
+    vel, alpha = info["cues_si"][:, CUE.V_a], info["cues_si"][:, CUE.alpha]
+    traj = Trajectory(pos_ned=first(fl.pos_ned, info["pos_ned"]),
+                      altitude=first(fl.altitude, info["altitude"]),
+                      airspeed=first(cues0[CUE.V_a], vel),
+                      alpha=first(cues0[CUE.alpha], alpha),
+                      euler=first(fl.euler, info["euler"]), reward=reward,
+                      counted=counted)
     return reward.sum(), traj
 
 
@@ -179,34 +180,21 @@ def episode_return(params: EnvParams, actions: jax.Array) -> jax.Array:
 def _air(params: EnvParams, flight, t):
     """(specific energy g h + V^2 / 2 in J/kg, airspeed m/s, alpha rad)."""
     ad = air_data(air_relative_velocity(params.updraft, flight, t))
-    energy = params.airframe.gravity * flight.altitude + 0.5 * ad.airspeed ** 2
-    return energy, ad.airspeed, ad.alpha
+    return specific_energy(params, flight.altitude, ad.airspeed), ad.airspeed, ad.alpha
 
 
 def _agent_step(params: EnvParams, n_sub: int, flight, integral, t, action):
-    """One agent step (agent_step_s) in n_sub RK4 steps, checkpointed per RK4 step.
-
-    The same arithmetic as closed_loop.hold_setpoints; the per-step checkpoint keeps
-    the reverse pass at about 4 forward passes. Returns (flight, integral, reward
-    J/kg, altitude m, airspeed m/s, alpha rad).
-    """
-    af, field = params.airframe, params.updraft
+    """One agent step (agent_step_s) in n_sub RK4 steps of hold_setpoints,
+    checkpointed per RK4 step (remat: the reverse pass costs about 4 forward
+    passes). Returns (flight, integral, reward J/kg, altitude m, airspeed m/s,
+    alpha rad)."""
     dtype = flight.pos_ned.dtype
     setpoints = action * jnp.stack([params.pitch_limit, params.roll_limit]
                                    ).astype(dtype)
-    h = params.agent_step_s / n_sub
-
-    def deriv(y, tt):
-        return closed_loop_derivative(af, field, y, setpoints, tt)
-
-    @jax.checkpoint
-    def sub(y, i):
-        f, integ = rk4_step(deriv, y, t + i * h, h)
-        return (f, clamp_integral(af, integ)), None
-
     e0 = _air(params, flight, t)[0]
-    steps = jnp.arange(n_sub, dtype=dtype)
-    (flight, integral), _ = jax.lax.scan(sub, (flight, integral), steps)
+    flight, integral = hold_setpoints(
+        params.airframe, params.updraft, flight, integral, t, setpoints,
+        dt=params.agent_step_s / n_sub, substeps=n_sub, remat=True)
     e1, airspeed, alpha = _air(params, flight, t + params.agent_step_s)
     return flight, integral, e1 - e0, flight.altitude, airspeed, alpha
 
@@ -240,8 +228,7 @@ def _surrogate_rollout(params: EnvParams, actions: jax.Array, n_sub: int):
 
 def _hard_return(params: EnvParams, reward, alt, vel, alpha, dead):
     """R (J/kg) with the break conditions: the sum up to the first terminated step."""
-    term = ((alt < params.min_altitude) | (vel < params.min_airspeed)
-            | (vel > params.max_airspeed) | (alpha > params.max_alpha) | dead)
+    term = envelope_exceeded(params, alt, vel, alpha) | dead
     before = jnp.cumsum(term) - term
     return jnp.sum(jnp.where(before == 0, reward, 0.0))
 
@@ -483,24 +470,6 @@ def optimise_episode(params: EnvParams, key: jax.Array, *, restarts: int = 64,
     return _optimise_jit(params.validate(), key, init_actions, settings)
 
 
-def stack_params(params_list) -> EnvParams:
-    """Several EnvParams (same static fields) as one with a leading axis per leaf."""
-    for p in params_list:
-        p.validate()
-    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]),
-                        *params_list)
-
-
-def _shard_leading(tree, n: int):
-    """Shard every leaf's leading axis (n) over the devices, when n divides evenly."""
-    devices = jax.devices()
-    if len(devices) < 2 or n % len(devices):
-        return tree
-    mesh = jax.sharding.Mesh(np.array(devices), ("starts",))
-    spec = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("starts"))
-    return jax.device_put(tree, spec)
-
-
 def optimise_starts(params_list, key: jax.Array, *, restarts: int = 64,
                     iterations: int | None = None,
                     fine_iterations: int | None = None,
@@ -518,5 +487,6 @@ def optimise_starts(params_list, key: jax.Array, *, restarts: int = 64,
                              **overrides)
     n = len(params_list)
     keys = jax.random.split(key, n)
-    stacked, keys = _shard_leading((stack_params(params_list), keys), n)
+    stacked = stack_trees([p.validate() for p in params_list])
+    stacked, keys = shard_batch((stacked, keys), dividing_mesh(n))
     return _optimise_many_jit(stacked, keys, init_actions, settings)
