@@ -12,6 +12,7 @@ from agents.checkpoint import (
     save_checkpoint,
 )
 from agents.config import TD3Config, stack_configs
+from agents.contract import Env
 from agents.evaluate import Policy, act, evaluate, evaluate_batch, policy_of
 from agents.td3 import TrainState
 from agents.train import make_train, make_train_chunks
@@ -19,6 +20,7 @@ from agents.validate import validate_config
 
 __all__ = [
     "CheckpointError",
+    "Env",
     "ReplayBuffer",
     "Policy",
     "TD3Config",

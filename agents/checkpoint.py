@@ -18,6 +18,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from agents.config import TD3Config
+from agents.contract import Env
 from agents.td3 import Nets, TrainState, init_state
 
 META = "td3_meta.json"
@@ -93,7 +94,7 @@ def _check_config(path: Path, meta: dict, config: TD3Config) -> None:
             "refusing to load it")
 
 
-def abstract_state(config: TD3Config, env: Any, env_params: Any,
+def abstract_state(config: TD3Config, env: Env, env_params: Any,
                    batch_shape: tuple[int, ...]) -> TrainState:
     """ShapeDtypeStructs of a TrainState batch (no computation, no allocation)."""
     nets = Nets(config, env.action_space(env_params).shape[0])
@@ -104,7 +105,7 @@ def abstract_state(config: TD3Config, env: Any, env_params: Any,
     return jax.eval_shape(fn, keys)
 
 
-def restore_checkpoint(path: str | os.PathLike, config: TD3Config, env: Any,
+def restore_checkpoint(path: str | os.PathLike, config: TD3Config, env: Env,
                        env_params: Any = None, sharding: Any = None) -> TrainState:
     """Restore the batch saved at `path`, checking it is complete and matches.
 

@@ -11,6 +11,7 @@ from flax import struct
 
 from agents.buffer import ReplayBuffer, buffer_init
 from agents.config import TD3Config
+from agents.contract import Env
 from agents.networks import Actor, Critic, TwinCritic, first_head
 from agents.spaces import Scaling, make_scaling
 
@@ -59,7 +60,7 @@ def raw_key(key: jax.Array) -> jax.Array:
     return key
 
 
-def init_state(config: TD3Config, nets: Nets, env: Any, env_params: Any,
+def init_state(config: TD3Config, nets: Nets, env: Env, env_params: Any,
                key: jax.Array) -> TrainState:
     """Fresh networks (targets equal to them), empty buffer, env reset."""
     key = raw_key(key)

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 
 from agents.buffer import buffer_add, buffer_gather
 from agents.config import TD3Config
+from agents.contract import Env
 from agents.td3 import Nets, TrainState, actor_update, critic_update, init_state
 from agents.validate import validate_chunk_steps, validate_config
 
@@ -170,7 +171,7 @@ def _prepare(config, env, env_params):
     return init, blocks
 
 
-def make_train(config: TD3Config, env: Any, env_params: Any
+def make_train(config: TD3Config, env: Env, env_params: Any
                ) -> Callable[[jax.Array], tuple[TrainState, Metrics]]:
     """train(key) -> (state, metrics): the whole run as one scan; pure, jittable.
 
@@ -187,7 +188,7 @@ def make_train(config: TD3Config, env: Any, env_params: Any
     return train
 
 
-def make_train_chunks(config: TD3Config, env: Any, env_params: Any,
+def make_train_chunks(config: TD3Config, env: Env, env_params: Any,
                       chunk_steps: int
                       ) -> tuple[Callable, Callable[[TrainState], Any], int]:
     """(init(key) -> state, run_chunk(state) -> (state, metrics), n_chunks).

@@ -9,6 +9,7 @@ import jax
 import numpy as np
 
 from agents.config import TD3Config
+from agents.contract import Env
 
 # field -> (low, high, low_inclusive, high_inclusive)
 _RANGES: dict[str, tuple[float, float, bool, bool]] = {
@@ -86,7 +87,8 @@ def _space_dim(space: Any, what: str) -> int:
     return int(shape[0])
 
 
-def validate_config(config: TD3Config, env: Any = None, env_params: Any = None) -> None:
+def validate_config(config: TD3Config, env: Env | None = None,
+                    env_params: Any = None) -> None:
     """Raise ValueError naming the field, its value and the allowed range.
 
     Numeric leaves are checked when concrete (arrays are checked elementwise);
