@@ -109,17 +109,18 @@ def _make_batched_rollouts(env: Env, max_steps: int | None, trajectories: bool):
     def one(pol, par, k):
         return rollout_one(pol, env, par, k, max_steps, trajectories)
 
-    return jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, None, 0))))
+    return jax.jit(jax.vmap(one))
 
 
 _cached_rollouts = functools.lru_cache(maxsize=16)(_make_batched_rollouts)
 
 
 def batched_rollouts(env: Env, max_steps: int | None, trajectories: bool):
-    """The compiled flyer f(policies (n,), env params (n,), keys (n, episodes, 2))
-    -> (returns (n, episodes), trajectories or None): jit(vmap over pairs of vmap
-    over episodes) of rollout_one. The one cache of compiled rollouts: one per
-    (env, max_steps, trajectories), so calls with new values reuse the code."""
+    """The compiled flyer f(policies (n,), env params (n,), keys (n, 2)) ->
+    (returns (n,), trajectories (n, max_steps, ...) or None): jit(vmap(
+    rollout_one)) over a flat batch of episodes. The one cache of compiled
+    rollouts (evaluate_batch and the study's blocks use it): one per (env,
+    max_steps, trajectories), so calls with new values reuse the code."""
     try:
         return _cached_rollouts(env, max_steps, trajectories)
     except TypeError:  # an unhashable env: compile for this call only
@@ -145,13 +146,16 @@ def evaluate_batch(policy: TrainState | Policy, env: Env, env_params: Any,
     shape = tuple(np.broadcast_shapes(p_shape, e_shape))
     n = int(np.prod(shape))
     one_pol = jax.tree.map(lambda x: x[(0,) * len(p_shape)], policy)
-    flat_pol = _flatten(policy, one_pol, shape)
-    flat_par = _flatten(env_params, env.default_params, shape)
-    keys = jax.random.split(raw_key(key), n * episodes).reshape(n, episodes, -1)
+    def per_episode(x):  # (n, ...) -> (n * episodes, ...), episodes innermost
+        return jnp.repeat(x, episodes, axis=0)
 
+    flat_pol = jax.tree.map(per_episode, _flatten(policy, one_pol, shape))
+    flat_par = jax.tree.map(per_episode,
+                            _flatten(env_params, env.default_params, shape))
+    keys = jax.random.split(raw_key(key), n * episodes)
     ret, traj = batched_rollouts(env, max_steps, trajectories)(flat_pol, flat_par,
                                                                 keys)
-    unflat = lambda x: x.reshape(shape + x.shape[1:])  # noqa: E731
+    unflat = lambda x: x.reshape(shape + (episodes,) + x.shape[1:])  # noqa: E731
     out = {"returns": unflat(ret)}
     if trajectories:
         out["trajectory"] = jax.tree.map(unflat, traj)

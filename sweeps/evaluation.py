@@ -41,17 +41,6 @@ class RolloutBatch:
         return len(self.agent_index)
 
 
-def _flyer(env, episode_steps: int):
-    """agents' one cached compiled flyer, for one episode per (policy, params)."""
-    flyer = batched_rollouts(env, episode_steps, True)
-
-    def fly_block(pol, params, keys):
-        ret, traj = flyer(pol, params, keys[:, None])
-        return jax.tree.map(lambda x: x[:, 0], (ret, traj))
-
-    return fly_block
-
-
 def _pad(tree, n: int):
     """Repeat the first entry so that the leading axis has length n."""
     def pad(x):
@@ -71,7 +60,7 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
     progress bar; the result is the same as agents.evaluate_batch's.
     """
     env = env or SoaringEnv()
-    flyer = _flyer(env, episode_steps)
+    flyer = batched_rollouts(env, episode_steps, True)
     mesh = agent_mesh(block)
     pol_all = agents.policy_of(policy)
     n = len(batch)
