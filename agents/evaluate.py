@@ -84,13 +84,41 @@ def _policy_batch_shape(policy: Policy) -> tuple[int, ...]:
     return tuple(policy.scaling.obs_offset.shape[:-1])
 
 
+def _reference_ndims(env: Env, params: Any) -> Any:
+    """Per leaf of params: the ndim of one unbatched leaf, read from
+    env.default_params where it has the same leaf (by tree path), else None (a
+    leaf the defaults lack, such as a custom updraft field's)."""
+    ref = {jax.tree_util.keystr(path): jnp.ndim(leaf) for path, leaf in
+           jax.tree_util.tree_flatten_with_path(env.default_params)[0]}
+    return jax.tree_util.tree_map_with_path(
+        lambda path, leaf: ref.get(jax.tree_util.keystr(path)), params)
+
+
 def _params_batch_shape(env: Env, params: Any) -> tuple[int, ...]:
-    """Broadcast of every leaf's leading axes beyond env.default_params' leaf."""
-    ref = env.default_params
-    shapes = jax.tree.leaves(jax.tree.map(
-        lambda x, r: jnp.shape(x)[: jnp.ndim(x) - jnp.ndim(r)], params, ref),
-        is_leaf=lambda x: isinstance(x, tuple))
+    """Broadcast of the leading axes of every leaf beyond its unbatched ndim (the
+    leaves env.default_params has; the others follow that batch shape)."""
+    ndims = jax.tree.leaves(_reference_ndims(env, params),
+                            is_leaf=lambda x: x is None)
+    shapes = [jnp.shape(x)[: jnp.ndim(x) - r]
+              for x, r in zip(jax.tree.leaves(params), ndims, strict=True)
+              if r is not None]
     return tuple(np.broadcast_shapes(*shapes)) if shapes else ()
+
+
+def _flatten_params(env: Env, params: Any, shape: tuple[int, ...]) -> Any:
+    """Params flattened to (prod(shape), ...). A leaf unknown to the defaults is
+    batched when it leads with ``shape``, else shared by the whole batch."""
+    n = int(np.prod(shape))
+
+    def one(x, r):
+        x = jnp.asarray(x)
+        if r is None:
+            r = x.ndim - len(shape) if x.shape[:len(shape)] == shape else x.ndim
+        core = x.shape[x.ndim - r:]
+        return jnp.broadcast_to(x, shape + core).reshape((n,) + core)
+
+    ndims = _reference_ndims(env, params)
+    return jax.tree.map(one, params, ndims, is_leaf=lambda x: x is None)
 
 
 def _flatten(tree: Any, ref: Any, shape: tuple[int, ...]) -> Any:
@@ -150,8 +178,7 @@ def evaluate_batch(policy: TrainState | Policy, env: Env, env_params: Any,
         return jnp.repeat(x, episodes, axis=0)
 
     flat_pol = jax.tree.map(per_episode, _flatten(policy, one_pol, shape))
-    flat_par = jax.tree.map(per_episode,
-                            _flatten(env_params, env.default_params, shape))
+    flat_par = jax.tree.map(per_episode, _flatten_params(env, env_params, shape))
     keys = jax.random.split(raw_key(key), n * episodes)
     ret, traj = batched_rollouts(env, max_steps, trajectories)(flat_pol, flat_par,
                                                                 keys)

@@ -67,7 +67,7 @@ class EnvParams:
     def validate(self) -> EnvParams:
         """Raise ValueError naming the first bad field, its value and the range."""
         self.airframe.validate()
-        self.updraft.validate()
+        _validate_field(self.updraft)
         check_range("EnvParams.pitch_limit", self.pitch_limit, low=0.0,
                     high=PAPER_PITCH_LIMIT * (1 + 1e-9), low_open=True)
         check_range("EnvParams.roll_limit", self.roll_limit, low=0.0,
@@ -121,6 +121,18 @@ class EnvParams:
                 f"agent_step_s / n for a whole number n >= 1"
             )
         check_range("EnvParams.episode_steps", self.episode_steps, low=1, high=1e5)
+
+
+def _validate_field(field) -> None:
+    """The updraft field protocol: ``wind_ned(pos_ned, t)`` and ``updraft_bounds()``
+    are required, ``validate()`` is optional (called when the field has one)."""
+    for method in ("wind_ned", "updraft_bounds"):
+        if not callable(getattr(field, method, None)):
+            raise ValueError(
+                f"EnvParams.updraft = {type(field).__name__} has no {method}(): an "
+                "updraft field needs wind_ned(pos_ned, t) and updraft_bounds()")
+    if callable(getattr(field, "validate", None)):
+        field.validate()
 
 
 def make_env_params(**overrides) -> EnvParams:
