@@ -135,14 +135,28 @@ def _validate_field(field) -> None:
         field.validate()
 
 
+#: The fields make_env_params takes in degrees (``<name>_deg``), with their
+#: allowed ranges in degrees (low, high, low excluded), so a bad value is named
+#: in the unit it was given in.
+DEGREE_RANGES = {
+    "pitch_limit": (0.0, 10.0, True),
+    "roll_limit": (0.0, 60.0, True),
+    "max_alpha": (0.0, 20.0, True),
+    "start_heading": (-360.0, 360.0, False),
+    "start_heading_spread": (0.0, 180.0, False),
+}
+
+
 def make_env_params(**overrides) -> EnvParams:
     """EnvParams with the paper's defaults and ``overrides``, validated.
 
     Degrees are accepted at this edge as ``pitch_limit_deg``, ``roll_limit_deg``,
     ``max_alpha_deg``, ``start_heading_deg`` and ``start_heading_spread_deg``.
     """
-    for name in ("pitch_limit", "roll_limit", "max_alpha", "start_heading",
-                 "start_heading_spread"):
+    for name, (low, high, low_open) in DEGREE_RANGES.items():
         if f"{name}_deg" in overrides:
-            overrides[name] = overrides.pop(f"{name}_deg") * DEG
+            value = overrides.pop(f"{name}_deg")
+            check_range(f"EnvParams.{name}_deg", value, low=low, high=high,
+                        low_open=low_open)
+            overrides[name] = value * DEG
     return EnvParams(**overrides).validate()
