@@ -14,14 +14,15 @@ import jax
 import numpy as np
 
 from glider_jax.sharding import stack_trees
-from sweeps import aggregate, figures, report, selection
-from sweeps.evaluation import RolloutBatch, cue_candidates, fly, rows
-from sweeps.masking import masking_flights, own_cue_flights
-from sweeps.policy_store import load_policies, read_selection, save_policies
-from sweeps.results import write_csv, write_json, write_npz
-from sweeps.rundir import RunDir
+from sweeps.analysis import aggregate, figures, report
 from sweeps.spec import EVAL_STARTS, StudySpec
-from sweeps.training import BatchTrainer, train_all
+from sweeps.stages import select as selection
+from sweeps.stages.fly import RolloutBatch, cue_candidates, fly, rows
+from sweeps.stages.mask import masking_flights, own_cue_flights
+from sweeps.stages.train import BatchTrainer, train_all
+from sweeps.storage.policies import load_policies, read_selection, save_policies
+from sweeps.storage.results import write_csv, write_json, write_npz
+from sweeps.storage.rundir import RunDir
 
 AGENTS = "agents"
 OPTIMUM = "optimum"
@@ -106,7 +107,7 @@ def _evaluate_stage(run: RunDir, spec: StudySpec) -> None:
 
 
 def _with_selection(own_rows: list[dict], chosen: dict) -> list[dict]:
-    """Add each agent's kept chunk and validation R (sweeps.selection) to its rows."""
+    """Add each agent's kept chunk and validation R (stages.select) to its rows."""
     for r in own_rows:
         r["kept_chunk"] = chosen["kept_chunk"][r["agent"]]
         r["validation_R"] = chosen["validation_R"][r["agent"]]
@@ -117,7 +118,7 @@ def _pilot_flights(starts, key) -> tuple[list[dict], dict[str, np.ndarray]]:
     """B3: the classical thermalling pilot from the same starts, same air."""
     from glider_jax import SoaringEnv
     from pilots.thermalling import ThermallingPilot, fly_pilot
-    from sweeps.masking import eval_params
+    from sweeps.stages.mask import eval_params
 
     env = SoaringEnv()
     params = stack_trees([eval_params(EVAL_STARTS[s], ()) for s in starts])
@@ -168,7 +169,7 @@ def summaries(all_rows: list[dict]) -> dict:
 
 def _optimum_stage(run: RunDir, spec: StudySpec) -> None:
     """B2: the reachable bound from each evaluation start (run/optimum/)."""
-    from sweeps.optimum import CSV_NAME, run_optimum
+    from sweeps.stages.optimum import CSV_NAME, run_optimum
 
     folder = run.path / OPTIMUM
     if (folder / CSV_NAME).is_file():  # written by an attempt killed after it

@@ -115,7 +115,7 @@ def test_initial_actions_are_in_range_and_structured():
 
 
 def test_run_optimum_refuses_to_overwrite(tmp_path):
-    from sweeps.optimum import run_optimum
+    from sweeps.stages.optimum import run_optimum
 
     (tmp_path / "optimum.csv").write_text("start_x,start_y,R\n")
     with pytest.raises(FileExistsError, match="optimum.csv"):
@@ -124,7 +124,7 @@ def test_run_optimum_refuses_to_overwrite(tmp_path):
 
 @pytest.mark.slow
 def test_run_optimum_writes_rows_and_trajectories(tmp_path):
-    from sweeps.optimum import run_optimum
+    from sweeps.stages.optimum import run_optimum
 
     starts = ((-50.0, -50.0), (70.7, 0.0))
     rows = run_optimum(tmp_path, restarts=2, iterations=1, fine_iterations=1,

@@ -11,10 +11,10 @@ import pytest
 import agents
 from glider_jax import SoaringEnv
 from sweeps.cli import main
-from sweeps.masking import eval_params
-from sweeps.policy_store import load_policies
-from sweeps.results import read_csv
 from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, preset
+from sweeps.stages.mask import eval_params
+from sweeps.storage.policies import load_policies
+from sweeps.storage.results import read_csv
 
 FIGURES = ("fig07_reference_flight", "fig08_missing_cue", "fig10_single_cue",
            "fig12_tau_pairs", "fig13_aw_pairs", "fig14_attitude", "fig16_retrained",
@@ -154,8 +154,8 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
     """Each saved agent is its snapshot with the highest validation R, and that R
     is what agents.evaluate gives for it from its training start along the
     validation headings."""
-    from sweeps.policy_store import read_selection
-    from sweeps.selection import SELECTION, validation_headings
+    from sweeps.stages.select import SELECTION, validation_headings
+    from sweeps.storage.policies import read_selection
 
     policy, table, spec = load_policies(tiny_run / "agents")
     chosen = read_selection(tiny_run / "agents")
@@ -183,7 +183,7 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
 def test_rollouts_compile_once_across_stages(tiny_run):
     """Validation, evaluation and later calls share one compiled rollout block,
     although each creates its own SoaringEnv."""
-    from sweeps.evaluation import RolloutBatch, _flyer, fly
+    from sweeps.stages.fly import RolloutBatch, _flyer, fly
 
     policy, table, _ = load_policies(tiny_run / "agents")
     for n in (3, 5):

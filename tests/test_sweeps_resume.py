@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sweeps.results import read_csv
+from sweeps.storage.results import read_csv
 
 pytestmark = pytest.mark.slow
 
@@ -49,7 +49,7 @@ def test_killed_run_resumes_to_the_same_results(tmp_path):
 TRAIN_SCRIPT = """
 import sys, jax, numpy as np
 from sweeps.spec import preset
-from sweeps.training import BatchTrainer
+from sweeps.stages.train import BatchTrainer
 trainer = BatchTrainer(preset("tiny"))
 state, _ = trainer.chunk(trainer.init())  # warm-up and the first 50 updates
 print(len(trainer.mesh.devices.flat))

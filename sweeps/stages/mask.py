@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from glider_jax import CUE_NAMES, cue_mask_from_names, make_env_params
-from sweeps.evaluation import RolloutBatch
 from sweeps.spec import ALL_CUES, EVAL_STARTS, FIXED_CHOICES, AgentSpec
+from sweeps.stages.fly import RolloutBatch
 
 #: S3's pairs: tau + X and a_w + X for every other cue X (tau + a_w once).
 PAIR_ANCHORS = ("tau", "a_w")

@@ -7,8 +7,8 @@ from collections import defaultdict
 import numpy as np
 
 from glider_jax import CUE_NAMES
-from sweeps.masking import s3_pairs
 from sweeps.spec import EVAL_STARTS
+from sweeps.stages.mask import s3_pairs
 
 N_STARTS = len(EVAL_STARTS)
 
@@ -24,12 +24,12 @@ def _per_start(rows, reduce) -> dict[str, np.ndarray]:
 
 
 def _validation_rank(row: dict) -> tuple[float, int]:
-    """Sort key: higher validation R (sweeps.selection) first, then lower index."""
+    """Sort key: higher validation R (sweeps.stages.select) first, then lower index."""
     return row["validation_R"], -row["agent"]
 
 
 def best_s0_agent(rows: list[dict]) -> int:
-    """Index of the S0 seed with the highest validation R (sweeps.selection)."""
+    """Index of the S0 seed with the highest validation R (sweeps.stages.select)."""
     ref = [r for r in rows if r["stage"] == "S0"]
     return max(ref, key=_validation_rank)["agent"]
 

@@ -17,8 +17,8 @@ import orbax.checkpoint as ocp
 import agents
 from agents.checkpoint import abstract_state
 from glider_jax import SoaringEnv
-from sweeps.rundir import UsageError, atomic_write_text
 from sweeps.spec import AgentSpec, StudySpec
+from sweeps.storage.rundir import UsageError, atomic_write_text
 
 META = "agents.json"
 
@@ -57,7 +57,7 @@ def load_policies(path: Path):
     spec = StudySpec.from_dict(meta["spec"])
     table = [AgentSpec(a["group"], tuple(a["cues"]), tuple(a["train_start"]),
                        a["seed"]) for a in meta["agents"]]
-    from sweeps.training import td3_config
+    from sweeps.stages.train import td3_config
 
     config = td3_config(spec)
     if config.to_dict() != meta["config"]:

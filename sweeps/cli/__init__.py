@@ -59,8 +59,8 @@ def _default_out(preset: str) -> Path:
 
 
 def cmd_paper(args) -> None:
-    from sweeps.rundir import RunDir, UsageError
     from sweeps.spec import StudySpec, preset
+    from sweeps.storage.rundir import RunDir, UsageError
     from sweeps.study import run_paper
 
     name = args.preset
@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
 
     use_all_cpu_cores()
     args = build_parser().parse_args(argv)
-    from sweeps.rundir import UsageError
+    from sweeps.storage.rundir import UsageError
 
     try:
         if args.distributed:
@@ -102,11 +102,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "paper":
             cmd_paper(args)
         elif args.command == "evaluate":
-            from sweeps.evaluate_cmd import cmd_evaluate
+            from sweeps.cli.evaluate import cmd_evaluate
 
             cmd_evaluate(args)
         else:
-            from sweeps.optimum_cmd import cmd_optimum
+            from sweeps.cli.optimum import cmd_optimum
 
             cmd_optimum(args)
     except (UsageError, FileExistsError) as err:

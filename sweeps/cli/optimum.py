@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sweeps.rundir import UsageError
+from sweeps.storage.rundir import UsageError
 
 
 def cmd_optimum(args) -> None:
@@ -11,7 +11,7 @@ def cmd_optimum(args) -> None:
     if (args.out / "optimum.csv").exists():
         raise UsageError(f"{args.out / 'optimum.csv'} already exists; choose a new "
                          "--out")
-    from sweeps.optimum import run_optimum
+    from sweeps.stages.optimum import run_optimum
 
     args.out.mkdir(parents=True, exist_ok=True)
     rows = run_optimum(args.out, restarts=args.restarts)

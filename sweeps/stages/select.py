@@ -22,9 +22,9 @@ import jax
 import numpy as np
 
 import agents
-from sweeps.evaluation import RolloutBatch, fly
-from sweeps.masking import eval_params
 from sweeps.spec import AgentSpec, StudySpec
+from sweeps.stages.fly import RolloutBatch, fly
+from sweeps.stages.mask import eval_params
 
 SELECTION = "selection"
 #: Validation headings per agent when the training heading is drawn.

@@ -7,12 +7,12 @@ from pathlib import Path
 import jax
 
 from glider_jax import CUE_NAMES, GaussianUpdraft
-from sweeps.evaluation import RolloutBatch, fly, rows
-from sweeps.masking import eval_params
-from sweeps.policy_store import load_policies
-from sweeps.results import write_csv
-from sweeps.rundir import UsageError
 from sweeps.spec import EVAL_STARTS
+from sweeps.stages.fly import RolloutBatch, fly, rows
+from sweeps.stages.mask import eval_params
+from sweeps.storage.policies import load_policies
+from sweeps.storage.results import write_csv
+from sweeps.storage.rundir import UsageError
 
 UPDRAFT_FIELDS = ("w0", "x_c", "y_c", "spread")
 

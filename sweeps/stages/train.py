@@ -21,9 +21,9 @@ import agents
 from glider_jax import SoaringEnv
 from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
 from sweeps.distributed import AGENT_AXIS, agent_mesh
-from sweeps.masking import eval_params
-from sweeps.progress import Progress
 from sweeps.spec import AgentSpec, StudySpec
+from sweeps.stages.mask import eval_params
+from sweeps.storage.progress import Progress
 
 CHECKPOINTS = "checkpoints"
 #: The agents of a device train as this many vmapped groups, one after another.

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sweeps.rundir import atomic_write_text
+from sweeps.storage.rundir import atomic_write_text
 
 COLUMNS = (
     "stage", "cues_live", "held_cue", "fixed_choice", "agent", "agent_group",

@@ -17,8 +17,8 @@ from agents.evaluate import batched_rollouts
 from glider_jax import CUE_NAMES, SoaringEnv
 from glider_jax.sharding import shard_batch, stack_trees
 from sweeps.distributed import AGENT_AXIS, agent_mesh
-from sweeps.progress import Progress
 from sweeps.spec import AgentSpec
+from sweeps.storage.progress import Progress
 
 #: Rollouts per compiled evaluation call.
 BLOCK = 256

@@ -1,0 +1,1 @@
+"""From a finished run's results to the paper's summaries, figures and report."""
