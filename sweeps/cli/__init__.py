@@ -11,9 +11,7 @@ status 2 and leaves everything on disk as it was.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
-import time
 from pathlib import Path
 
 
@@ -54,39 +52,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _default_out(preset: str) -> Path:
-    return Path("runs") / f"paper-{preset}-{time.strftime('%Y%m%d-%H%M%S')}"
-
-
-def cmd_paper(args) -> None:
-    from sweeps.spec import StudySpec, preset
-    from sweeps.storage.rundir import RunDir, UsageError
-    from sweeps.study import run_paper
-
-    name = args.preset
-    if args.resume is not None and name is None:
-        name = RunDir.preset_of(args.resume)
-    try:
-        spec = preset(name or "paper")
-        own = RunDir.spec_of(args.resume) if args.resume is not None else None
-        if own is not None and own.get("preset") == spec.preset:
-            spec = StudySpec.from_dict(own)  # the run's own spec, overrides included
-        if args.train_heading_spread_deg is not None:
-            spec = dataclasses.replace(
-                spec, train_heading_spread_deg=args.train_heading_spread_deg)
-    except (ValueError, TypeError, KeyError) as err:
-        raise UsageError(str(err)) from err
-    command = "paper"
-    if args.resume is not None:
-        run = RunDir.open(args.resume, command, spec.to_dict())
-    else:
-        run = RunDir.create(args.out or _default_out(spec.preset), command,
-                            spec.to_dict())
-    print(f"run folder: {run.path}", file=sys.stderr)
-    run_paper(run, spec)
-    print(f"done: {run.path / 'report.md'}", file=sys.stderr)
-
-
 def main(argv: list[str] | None = None) -> int:
     from sweeps.distributed import use_all_cpu_cores
 
@@ -100,6 +65,8 @@ def main(argv: list[str] | None = None) -> int:
 
             initialize_multihost()
         if args.command == "paper":
+            from sweeps.cli.paper import cmd_paper
+
             cmd_paper(args)
         elif args.command == "evaluate":
             from sweeps.cli.evaluate import cmd_evaluate

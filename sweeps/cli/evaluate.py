@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import jax
@@ -66,7 +67,8 @@ def _folder(path: Path) -> Path:
     return path / "agents" if (path / "agents").is_dir() else path
 
 
-def cmd_evaluate(args) -> None:
+def cmd_evaluate(args: argparse.Namespace) -> None:
+    """Fly each saved agent from the starts in the updraft; write one CSV."""
     starts = parse_starts(args.starts)
     updraft = parse_updraft(args.updraft)
     cues = parse_cues(args.cues)

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import argparse
+
 from sweeps.storage.rundir import UsageError
 
 
-def cmd_optimum(args) -> None:
+def cmd_optimum(args: argparse.Namespace) -> None:
+    """Write optimum.csv (B2) for the eight evaluation starts into --out."""
     if args.restarts < 1:
         raise UsageError(f"--restarts = {args.restarts} is invalid; allowed: >= 1")
     if (args.out / "optimum.csv").exists():

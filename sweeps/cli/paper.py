@@ -1,0 +1,49 @@
+"""glider-sweep paper: the paper's study S0-S4 in a new or a resumed run folder."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+from sweeps.spec import StudySpec, preset
+from sweeps.storage.rundir import RunDir, UsageError
+from sweeps.study import run_paper
+
+
+def _default_out(preset: str) -> Path:
+    return Path("runs") / f"paper-{preset}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def _spec(args: argparse.Namespace) -> StudySpec:
+    """The preset named, or the resumed run's own spec, with the overrides given."""
+    name = args.preset
+    if args.resume is not None and name is None:
+        name = RunDir.preset_of(args.resume)
+    try:
+        spec = preset(name or "paper")
+        own = RunDir.spec_of(args.resume) if args.resume is not None else None
+        if own is not None and own.get("preset") == spec.preset:
+            spec = StudySpec.from_dict(own)  # the run's own spec, overrides included
+        if args.train_heading_spread_deg is not None:
+            spec = dataclasses.replace(
+                spec, train_heading_spread_deg=args.train_heading_spread_deg)
+    except (ValueError, TypeError, KeyError) as err:
+        raise UsageError(str(err)) from err
+    return spec
+
+
+def cmd_paper(args: argparse.Namespace) -> None:
+    """Run the study into a new folder (--out) or continue one (--resume)."""
+    spec = _spec(args)
+    command = "paper"
+    if args.resume is not None:
+        run = RunDir.open(args.resume, command, spec.to_dict())
+    else:
+        run = RunDir.create(args.out or _default_out(spec.preset), command,
+                            spec.to_dict())
+    print(f"run folder: {run.path}", file=sys.stderr)
+    run_paper(run, spec)
+    print(f"done: {run.path / 'report.md'}", file=sys.stderr)
