@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sweeps.spec import EVAL_STARTS, S4_COMBOS  # noqa: E402
-from sweeps.stages.train import load_metrics  # noqa: E402
+from sweeps.storage.checkpoints import load_metrics  # noqa: E402
 
 FIGURES = "figures"
 

@@ -10,8 +10,8 @@ import numpy as np
 from sweeps.analysis import paper_numbers as paper
 from sweeps.spec import EVAL_STARTS, eval_start_index
 from sweeps.stages.optimum import CSV_NAME
+from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.results import read_csv
-from sweeps.storage.rundir import atomic_write_text
 
 
 def _table5(summary: dict) -> list[str]:

@@ -15,7 +15,6 @@ never used to choose).
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import jax
@@ -25,6 +24,7 @@ import agents
 from sweeps.spec import AgentSpec, StudySpec
 from sweeps.stages.fly import RolloutBatch, fly
 from sweeps.stages.mask import eval_params
+from sweeps.storage.atomic import atomic_path
 
 SELECTION = "selection"
 #: Validation headings per agent when the training heading is drawn.
@@ -76,10 +76,9 @@ def save_snapshot(run_path: Path, chunk: int, state, validator: Validator
     leaves = [np.asarray(x) for x in jax.tree.leaves(policy)]
     path = _file(run_path, chunk)
     path.parent.mkdir(exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.npz")
-    np.savez(tmp, validation_R=returns,
-             **{f"leaf_{j}": x for j, x in enumerate(leaves)})
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        np.savez(tmp, validation_R=returns,
+                 **{f"leaf_{j}": x for j, x in enumerate(leaves)})
     return returns
 
 

@@ -1,15 +1,11 @@
 """Train every agent of the study in one compiled, sharded batch, in chunks.
 
-After each chunk the whole batch is checkpointed (orbax, through agents.
-save_checkpoint) into ``checkpoints/chunk_NNNN`` by a write to a temporary folder
-and a rename, so a folder with that name is always complete; a resumed run
-restores the newest one and continues bit-identically.
+After each chunk the batch is checkpointed (storage.checkpoints); a resumed run
+restores the newest complete checkpoint and continues bit-identically.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
 import time
 from pathlib import Path
 
@@ -23,9 +19,9 @@ from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
 from sweeps.distributed import AGENT_AXIS, agent_mesh
 from sweeps.spec import AgentSpec, StudySpec
 from sweeps.stages.mask import eval_params
+from sweeps.storage import checkpoints
 from sweeps.storage.progress import Progress
 
-CHECKPOINTS = "checkpoints"
 #: The agents of a device train as this many vmapped groups, one after another.
 GROUPS_PER_DEVICE = 2
 
@@ -122,45 +118,6 @@ class BatchTrainer:
                                          sharding=self.sharding)
 
 
-def _complete_chunks(folder: Path) -> list[int]:
-    if not folder.is_dir():
-        return []
-    done = []
-    for entry in folder.iterdir():
-        if entry.name.startswith("chunk_") and entry.name[6:].isdigit():
-            try:
-                agents.read_meta(entry)
-                done.append(int(entry.name[6:]))
-            except (agents.CheckpointError, FileNotFoundError):
-                continue
-    return sorted(done)
-
-
-def _save(folder: Path, k: int, state, config, keep: int = 2) -> None:
-    folder.mkdir(exist_ok=True)
-    tmp = folder / f".chunk_{k:04d}.tmp-{os.getpid()}"
-    agents.save_checkpoint(tmp, state, config, extra={"chunk": k})
-    os.replace(tmp, folder / f"chunk_{k:04d}")
-    for old in _complete_chunks(folder)[:-keep]:
-        shutil.rmtree(folder / f"chunk_{old:04d}")
-
-
-def _save_metrics(run_path: Path, k: int, metrics) -> None:
-    out = run_path / "train_metrics"
-    out.mkdir(exist_ok=True)
-    arrays = {name: np.asarray(v) for name, v in metrics.items()}
-    tmp = out / f".chunk_{k:04d}.tmp-{os.getpid()}.npz"
-    np.savez(tmp, **arrays)
-    os.replace(tmp, out / f"chunk_{k:04d}.npz")
-
-
-def load_metrics(run_path: Path) -> dict[str, np.ndarray]:
-    """Training metrics of all chunks, concatenated: (agents, blocks) each."""
-    files = sorted((run_path / "train_metrics").glob("chunk_*.npz"))
-    parts = [dict(np.load(f)) for f in files]
-    return {k: np.concatenate([p[k] for p in parts], axis=1) for k in parts[0]}
-
-
 def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
               snapshot=None):
     """Train (or continue training) the whole batch; returns the final state.
@@ -170,12 +127,11 @@ def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
     it is saved (the tests use it to stop a run between chunks). Returns (state,
     seconds of the first, compiling chunk).
     """
-    folder = run_path / CHECKPOINTS
-    for stale in folder.glob(".chunk_*") if folder.is_dir() else ():
-        shutil.rmtree(stale, ignore_errors=True)
-    done = _complete_chunks(folder)
+    folder = run_path / checkpoints.CHECKPOINTS
+    checkpoints.remove_stale(folder)
+    done = checkpoints.complete_chunks(folder)
     start = done[-1] + 1 if done else 0
-    state = (trainer.restore(folder / f"chunk_{done[-1]:04d}") if done
+    state = (trainer.restore(checkpoints.chunk_path(folder, done[-1])) if done
              else trainer.init())
     bar = Progress(trainer.n_chunks, "train")
     bar.update(start, f"agents {len(trainer.table)}")
@@ -185,10 +141,10 @@ def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
         state, metrics = trainer.chunk(state)
         jax.block_until_ready(state)
         first_seconds = first_seconds or time.perf_counter() - t0
-        _save_metrics(run_path, k, metrics)
+        checkpoints.save_metrics(run_path, k, metrics)
         if snapshot is not None:
             snapshot(k, state)
-        _save(folder, k, state, trainer.config)
+        checkpoints.save_chunk(folder, k, state, trainer.config)
         ret = np.nanmean(np.asarray(metrics["mean_return"])[:, -1])
         bar.update(k + 1, f"mean R {ret:7.0f} J/kg")
         if on_chunk is not None:

@@ -8,7 +8,6 @@ a folder without it is partial and is refused.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import jax
@@ -18,7 +17,8 @@ import agents
 from agents.checkpoint import abstract_state
 from glider_jax import SoaringEnv
 from sweeps.spec import AgentSpec, StudySpec
-from sweeps.storage.rundir import UsageError, atomic_write_text
+from sweeps.storage.atomic import atomic_path, atomic_write_text
+from sweeps.storage.rundir import UsageError
 
 META = "agents.json"
 
@@ -31,15 +31,14 @@ def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
     """
     if path.exists():
         raise FileExistsError(f"refusing to overwrite {path}")
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.mkdir(parents=True)
-    with ocp.StandardCheckpointer() as ckptr:
-        ckptr.save(tmp.absolute() / "policy", agents.policy_of(state))
-        ckptr.wait_until_finished()
     meta = {"spec": spec.to_dict(), "config": config.to_dict(),
             "agents": [a.__dict__ for a in table], "selection": selection}
-    atomic_write_text(tmp / META, json.dumps(meta, indent=1))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.mkdir(parents=True)
+        with ocp.StandardCheckpointer() as ckptr:
+            ckptr.save(tmp.absolute() / "policy", agents.policy_of(state))
+            ckptr.wait_until_finished()
+        atomic_write_text(tmp / META, json.dumps(meta, indent=1))
 
 
 def read_selection(path: Path) -> dict | None:

@@ -5,12 +5,11 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-from sweeps.storage.rundir import atomic_write_text
+from sweeps.storage.atomic import atomic_path, atomic_write_text
 
 COLUMNS = (
     "stage", "cues_live", "held_cue", "fixed_choice", "agent", "agent_group",
@@ -67,6 +66,5 @@ def _jsonable(x):
 
 
 def write_npz(path: Path, **arrays) -> None:
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, **arrays)

@@ -1,4 +1,4 @@
-"""The run folder: a manifest, stage bookkeeping and atomic writes.
+"""The run folder: a manifest and stage bookkeeping.
 
 Nothing in an existing folder is overwritten by a new run; a resumed run only adds
 what its unfinished stages produce.
@@ -7,7 +7,6 @@ what its unfinished stages produce.
 from __future__ import annotations
 
 import json
-import os
 import platform
 import subprocess
 import sys
@@ -16,18 +15,13 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from sweeps.storage.atomic import atomic_write_text
+
 MANIFEST = "manifest.json"
 
 
 class UsageError(ValueError):
     """A bad command line or a run folder that cannot be used (exit status 2)."""
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def git_revision() -> str:
