@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-from glider_jax import CUE_NAMES
+import numpy as np
+
+from glider_jax import CUE_NAMES, EnvParams, cue_mask_from_names, make_env_params
 
 _R = 50.0 * math.sqrt(2.0)
 #: The eight evaluation starts (STUDY.md, Fig. 6), m (north, east); heading +x.
@@ -27,6 +30,31 @@ S4_COMBOS: tuple[tuple[str, ...], ...] = (
 #: The five candidate fixed values of a held cue (paper section 3.1).
 FIXED_CHOICES: tuple[str, ...] = ("max", "min", "median", "mean", "zero")
 ALL_CUES: tuple[str, ...] = CUE_NAMES
+#: S3's pairs: tau + X and a_w + X for every other cue X (tau + a_w once).
+PAIR_ANCHORS = ("tau", "a_w")
+
+
+def cue_label(cues: Sequence[str], explicit: bool = False) -> str:
+    """A set of live cues as results.csv names it: 'all', 'none', or the names
+    joined by '+' in the given order. ``explicit``: join the names even when all
+    or none are live (the column of ``glider-sweep evaluate``)."""
+    cues = tuple(cues)
+    if not explicit and cues == ALL_CUES:
+        return "all"
+    if not explicit and not cues:
+        return "none"
+    return "+".join(cues)
+
+
+def s3_pairs() -> list[tuple[str, str]]:
+    """(anchor, other) pairs of S3: tau + X, then a_w + X, without repeats."""
+    pairs = []
+    for anchor in PAIR_ANCHORS:
+        for other in CUE_NAMES:
+            pair = tuple(sorted((anchor, other), key=CUE_NAMES.index))
+            if other != anchor and pair not in pairs:
+                pairs.append(pair)
+    return pairs
 
 
 def eval_start_index(xy, tol: float = 1e-3) -> int | None:
@@ -37,6 +65,16 @@ def eval_start_index(xy, tol: float = 1e-3) -> int | None:
     return None
 
 
+def eval_params(start, live: Sequence[str],
+                fixed: np.ndarray | None = None) -> EnvParams:
+    """EnvParams of a flight from ``start`` (m) with ``live`` cues; the others
+    show ``fixed`` (obs units, default 0). Every flight of the study starts here."""
+    return make_env_params(start_x=start[0], start_y=start[1],
+                           cue_mask=cue_mask_from_names(live),
+                           cue_fixed=np.zeros(len(CUE_NAMES)) if fixed is None
+                           else fixed)
+
+
 @dataclass(frozen=True)
 class AgentSpec:
     """One agent to train: its group, live cues, training start and seed."""
@@ -45,10 +83,6 @@ class AgentSpec:
     cues: tuple[str, ...]
     train_start: tuple[float, float]
     seed: int
-
-    @property
-    def cues_label(self) -> str:
-        return "all" if self.cues == ALL_CUES else "+".join(self.cues)
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,8 @@ import pytest
 import agents
 from glider_jax import SoaringEnv
 from sweeps.cli import main
-from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, preset
-from sweeps.stages.mask import eval_params
+from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, eval_params, preset
+from sweeps.stages.train import td3_config
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import read_csv
 
@@ -70,7 +70,7 @@ def test_candidates_are_statistics_of_the_reference_flight(tiny_run):
 def test_csv_returns_equal_agents_evaluate(tiny_run):
     """R in the CSV equals agents.evaluate for the saved agents and the same
     starts, cue masks and fixed values (held cues from the candidates)."""
-    policy, table, _ = load_policies(tiny_run / "agents")
+    policy, table, _ = load_policies(tiny_run / "agents", td3_config)
     rows = read_csv(tiny_run / "results.csv")
     cand = np.load(tiny_run / "trajectories.npz")["candidates"]
     picked = [r for r in rows if r["stage"] in ("S0", "S4")][:6]
@@ -157,7 +157,7 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
     from sweeps.stages.select import SELECTION, validation_headings
     from sweeps.storage.policies import read_selection
 
-    policy, table, spec = load_policies(tiny_run / "agents")
+    policy, table, spec = load_policies(tiny_run / "agents", td3_config)
     chosen = read_selection(tiny_run / "agents")
     files = sorted((tiny_run / SELECTION).glob("chunk_*.npz"))
     assert len(files) == spec.total_steps // spec.chunk_steps
@@ -185,7 +185,7 @@ def test_rollouts_compile_once_across_stages(tiny_run):
     although each creates its own SoaringEnv."""
     from sweeps.stages.fly import RolloutBatch, _flyer, fly
 
-    policy, table, _ = load_policies(tiny_run / "agents")
+    policy, table, _ = load_policies(tiny_run / "agents", td3_config)
     for n in (3, 5):
         batch = RolloutBatch()
         for a in range(n):

@@ -7,8 +7,7 @@ from collections import defaultdict
 import numpy as np
 
 from glider_jax import CUE_NAMES
-from sweeps.spec import EVAL_STARTS
-from sweeps.stages.mask import s3_pairs
+from sweeps.spec import EVAL_STARTS, cue_label, s3_pairs
 
 N_STARTS = len(EVAL_STARTS)
 
@@ -53,7 +52,8 @@ def s3_pairs_table(rows: list[dict]) -> dict[str, np.ndarray]:
     """Figs. 12-13: R (best fixed value) per live pair and start."""
     got = _per_start(((r["cues_live"], r) for r in rows if r["stage"] == "S3"),
                      np.max)
-    return {"+".join(p): got["+".join(p)] for p in s3_pairs() if "+".join(p) in got}
+    labels = [cue_label(p) for p in s3_pairs()]
+    return {label: got[label] for label in labels if label in got}
 
 
 def table5(pairs: dict[str, np.ndarray], baseline: np.ndarray) -> dict:
@@ -89,3 +89,29 @@ def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
                     "seed_means": means, "best_agent": best["row"]["agent"]}
     return out
 
+
+def _per_start_R(rows: list[dict], keep) -> np.ndarray:
+    """R per evaluation start (8,) of the rows ``keep(row)`` picks; NaN elsewhere."""
+    out = np.full(N_STARTS, np.nan)
+    for r in rows:
+        if keep(r):
+            out[r["eval_start"]] = r["R"]
+    return out
+
+
+def summaries(rows: list[dict]) -> dict:
+    """Every aggregate the figures and the report use (JSON-ready)."""
+    best = best_s0_agent(rows)
+    baseline = _per_start_R(rows, lambda r: r["stage"] == "S0" and r["agent"] == best)
+    pairs = s3_pairs_table(rows)
+    groups = s4_groups(rows)
+    return {
+        "baseline_all_live": baseline,
+        "classical_pilot": _per_start_R(rows, lambda r: r["stage"] == "B3"),
+        "s1_missing": s1_missing(rows, baseline),
+        "s2_single": s2_single(rows),
+        "s3_pairs": pairs,
+        "table5": table5(pairs, baseline),
+        "s4_groups": {f"{k[0]}@{k[1][0]:g},{k[1][1]:g}": v
+                      for k, v in groups.items()},
+    }

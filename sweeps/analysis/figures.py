@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sweeps.spec import EVAL_STARTS, S4_COMBOS  # noqa: E402
+from sweeps.spec import EVAL_STARTS, S4_COMBOS, cue_label  # noqa: E402
 from sweeps.storage.checkpoints import load_metrics  # noqa: E402
 
 FIGURES = "figures"
@@ -96,7 +96,7 @@ def fig14_attitude(traj, folder: Path) -> None:
 def fig16_retrained(summary: dict, folder: Path) -> None:
     """Grouped bars: mean R over the eight starts per combo and training start."""
     groups = summary["s4_groups"]
-    order = ["+".join(c) for c in S4_COMBOS]
+    order = [cue_label(c) for c in S4_COMBOS]
     combos = sorted(dict.fromkeys(k.split("@")[0] for k in groups),
                     key=lambda c: order.index(c) if c in order else len(order))
     starts = list(dict.fromkeys(k.split("@")[1] for k in groups))
@@ -156,8 +156,7 @@ def training_curves(run_path: Path, folder: Path) -> None:
     metrics = load_metrics(run_path)
     meta = json.loads((run_path / "agents" / "agents.json").read_text())
     fig, ax = plt.subplots(figsize=(9, 4))
-    labels = ["all" if a["group"] == "S0" else "+".join(a["cues"])
-              for a in meta["agents"]]
+    labels = [cue_label(a["cues"]) for a in meta["agents"]]
     for label in dict.fromkeys(labels):
         rows = [i for i, lab in enumerate(labels) if lab == label]
         curve = np.nanmean(metrics["mean_return"][rows], axis=0)

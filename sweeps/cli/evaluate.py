@@ -8,9 +8,9 @@ from pathlib import Path
 import jax
 
 from glider_jax import CUE_NAMES, GaussianUpdraft
-from sweeps.spec import EVAL_STARTS
-from sweeps.stages.fly import RolloutBatch, fly, rows
-from sweeps.stages.mask import eval_params
+from sweeps.spec import EVAL_STARTS, cue_label, eval_params
+from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
+from sweeps.stages.train import td3_config
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import write_csv
 from sweeps.storage.rundir import UsageError
@@ -74,15 +74,14 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     cues = parse_cues(args.cues)
     if args.out.exists():
         raise UsageError(f"output {args.out} already exists; choose a new --out")
-    policy, table, spec = load_policies(_folder(args.checkpoint))
+    policy, table, spec = load_policies(_folder(args.checkpoint), td3_config)
     batch = RolloutBatch()
     for a, agent in enumerate(table):
         for s, start in enumerate(starts):
             live = agent.cues if cues is None else cues
             p = eval_params(start, live).replace(updraft=updraft)
-            batch.add(a, p, stage="evaluate", cues_live="+".join(live),
-                      held_cue="", fixed_choice="live", eval_start=s,
-                      eval_start_x=start[0], eval_start_y=start[1])
+            batch.add(a, p, **flight_labels("evaluate", cue_label(live, explicit=True),
+                                            s, start))
     flown = fly(policy, batch, jax.random.PRNGKey(spec.seed))
     write_csv(args.out, rows(batch, flown, table))
     print(f"wrote {len(batch)} rollouts to {args.out}")

@@ -17,11 +17,13 @@ from agents.evaluate import batched_rollouts
 from glider_jax import CUE_NAMES, SoaringEnv
 from glider_jax.sharding import shard_batch, stack_trees
 from sweeps.distributed import AGENT_AXIS, agent_mesh
-from sweeps.spec import AgentSpec
+from sweeps.spec import AgentSpec, cue_label
 from sweeps.storage.progress import Progress
 
 #: Rollouts per compiled evaluation call.
 BLOCK = 256
+#: The per-step state kept of a flight (info keys), besides obs and valid.
+TRAJECTORY_KEYS = ("pos_ned", "airspeed", "euler", "setpoints", "altitude")
 
 
 @dataclass
@@ -39,6 +41,16 @@ class RolloutBatch:
 
     def __len__(self) -> int:
         return len(self.agent_index)
+
+
+def merge(*batches: RolloutBatch) -> RolloutBatch:
+    """The rollouts of ``batches``, in order, as one batch (flown in one call)."""
+    out = RolloutBatch()
+    for b in batches:
+        out.agent_index += b.agent_index
+        out.params += b.params
+        out.labels += b.labels
+    return out
 
 
 def _flyer(env, episode_steps: int):
@@ -91,23 +103,52 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
     return {"R": ret, "trajectory": traj}
 
 
+#: The identity columns of the classical pilot's rows (B3): no agent, training
+#: start or seed.
+PILOT_IDENTITY = {"agent": -1, "agent_group": "B3", "agent_cues": "classical",
+                  "train_start_x": "", "train_start_y": "", "seed": ""}
+
+
+def flight_labels(stage: str, cues_live: str, eval_start: int, start,
+                  held_cue: str = "", fixed_choice: str = "live") -> dict:
+    """The labels of one flight (RolloutBatch.add's keywords): stage, cue setting
+    and start (index and position, m)."""
+    return {"stage": stage, "cues_live": cues_live, "held_cue": held_cue,
+            "fixed_choice": fixed_choice, "eval_start": eval_start,
+            "eval_start_x": start[0], "eval_start_y": start[1]}
+
+
+def agent_identity(index: int, agent: AgentSpec) -> dict:
+    """The identity columns of an agent's rows."""
+    return {"agent": index, "agent_group": agent.group,
+            "agent_cues": cue_label(agent.cues), "train_start_x": agent.train_start[0],
+            "train_start_y": agent.train_start[1], "seed": agent.seed}
+
+
+def row(labels: dict, identity: dict, ret, steps, survived) -> dict:
+    """One tidy row (storage.results.COLUMNS) of a flight: its labels, who flew
+    it, R (J/kg), its steps and the success flags. Agents and pilot alike."""
+    return {**labels, **identity, "R": float(ret), "steps": int(steps),
+            "survived": bool(survived), "gained_energy": bool(ret > 0.0)}
+
+
 def rows(batch: RolloutBatch, flown: dict, table: list[AgentSpec]) -> list[dict]:
-    """One tidy row per rollout: labels, agent identity, start, R, flags."""
+    """One tidy row per rollout of ``batch`` (flown by ``fly``)."""
     traj = flown["trajectory"]
     terminated = traj["terminated"].any(axis=1)
     steps = traj["valid"].sum(axis=1)
-    out = []
-    for i, (a, labels) in enumerate(zip(batch.agent_index, batch.labels, strict=True)):
-        agent = table[a]
-        out.append({
-            **labels,
-            "agent": a, "agent_group": agent.group, "agent_cues": agent.cues_label,
-            "train_start_x": agent.train_start[0],
-            "train_start_y": agent.train_start[1], "seed": agent.seed,
-            "R": float(flown["R"][i]), "steps": int(steps[i]),
-            "survived": bool(not terminated[i]),
-            "gained_energy": bool(flown["R"][i] > 0.0),
-        })
+    return [row(labels, agent_identity(a, table[a]), flown["R"][i], steps[i],
+                not terminated[i])
+            for i, (a, labels) in enumerate(zip(batch.agent_index, batch.labels,
+                                                strict=True))]
+
+
+def trajectories(flown: dict, select: np.ndarray) -> dict[str, np.ndarray]:
+    """The selected flights' TRAJECTORY_KEYS, valid and obs, (n, T, ...) each."""
+    info = flown["trajectory"]["info"]
+    out = {k: info[k][select] for k in TRAJECTORY_KEYS}
+    out["valid"] = flown["trajectory"]["valid"][select]
+    out["obs"] = flown["trajectory"]["obs"][select]
     return out
 
 

@@ -4,25 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from glider_jax import CUE_NAMES, cue_mask_from_names, make_env_params
-from sweeps.spec import ALL_CUES, EVAL_STARTS, FIXED_CHOICES, AgentSpec
-from sweeps.stages.fly import RolloutBatch
+from glider_jax import CUE_NAMES
+from sweeps.spec import (
+    EVAL_STARTS,
+    FIXED_CHOICES,
+    AgentSpec,
+    cue_label,
+    eval_params,
+    s3_pairs,
+)
+from sweeps.stages.fly import RolloutBatch, cue_candidates, flight_labels, merge
 
-#: S3's pairs: tau + X and a_w + X for every other cue X (tau + a_w once).
-PAIR_ANCHORS = ("tau", "a_w")
 ALL_STARTS = tuple(range(len(EVAL_STARTS)))
-
-
-def eval_params(start, live: tuple[str, ...], fixed: np.ndarray | None = None):
-    """EnvParams for an evaluation flight from ``start`` with ``live`` cues."""
-    return make_env_params(start_x=start[0], start_y=start[1],
-                           cue_mask=cue_mask_from_names(live),
-                           cue_fixed=np.zeros(len(CUE_NAMES)) if fixed is None
-                           else fixed)
-
-
-def _label(live: tuple[str, ...]) -> str:
-    return "all" if tuple(live) == ALL_CUES else "+".join(live)
 
 
 def own_cue_flights(table: list[AgentSpec], indices, stage: str,
@@ -33,32 +26,38 @@ def own_cue_flights(table: list[AgentSpec], indices, stage: str,
     for a in indices:
         for s in starts:
             start = EVAL_STARTS[s]
-            batch.add(a, eval_params(start, table[a].cues), stage=stage,
-                      cues_live=_label(table[a].cues), held_cue="",
-                      fixed_choice="live", eval_start=s,
-                      eval_start_x=start[0], eval_start_y=start[1])
+            batch.add(a, eval_params(start, table[a].cues),
+                      **flight_labels(stage, cue_label(table[a].cues), s, start))
     return batch
 
 
-def _held(batch, agent, live, candidates, s, k, stage, held=""):
+def own_flights(table: list[AgentSpec], starts=ALL_STARTS) -> RolloutBatch:
+    """S0 and S4: S0's agents, then S4's, with their own cues, as one batch."""
+    s0 = [i for i, a in enumerate(table) if a.group == "S0"]
+    s4 = [i for i, a in enumerate(table) if a.group == "S4"]
+    return merge(own_cue_flights(table, s0, "S0", starts),
+                 own_cue_flights(table, s4, "S4", starts))
+
+
+def candidate_table(reference: dict, starts=ALL_STARTS) -> np.ndarray:
+    """(8 starts, 12 cues, 5 choices): the fixed-value candidates of each listed
+    start from the reference flight from it (stages.fly.trajectories, one flight
+    per listed start, in order); zeros at starts not listed."""
+    out = np.zeros((len(EVAL_STARTS), reference["obs"].shape[-1],
+                    len(FIXED_CHOICES)))
+    for i, s in enumerate(starts):
+        out[s] = cue_candidates(reference["obs"][i], reference["valid"][i])
+    return out
+
+
+def _held(batch: RolloutBatch, agent: int, live: tuple[str, ...],
+          candidates: np.ndarray, s: int, k: int, stage: str, held: str = "") -> None:
     """All cues not in ``live`` show candidate k of start s."""
     fixed = candidates[s, :, k]
     start = EVAL_STARTS[s]
-    batch.add(agent, eval_params(start, live, fixed), stage=stage,
-              cues_live=_label(live) if live else "none", held_cue=held,
-              fixed_choice=FIXED_CHOICES[k], eval_start=s,
-              eval_start_x=start[0], eval_start_y=start[1])
-
-
-def s3_pairs() -> list[tuple[str, str]]:
-    """(anchor, other) pairs of S3: tau + X, then a_w + X, without repeats."""
-    pairs = []
-    for anchor in PAIR_ANCHORS:
-        for other in CUE_NAMES:
-            pair = tuple(sorted((anchor, other), key=CUE_NAMES.index))
-            if other != anchor and pair not in pairs:
-                pairs.append(pair)
-    return pairs
+    batch.add(agent, eval_params(start, live, fixed),
+              **flight_labels(stage, cue_label(live), s, start, held_cue=held,
+                              fixed_choice=FIXED_CHOICES[k]))
 
 
 def masking_flights(agent: int, candidates: np.ndarray,

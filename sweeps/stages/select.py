@@ -21,9 +21,8 @@ import jax
 import numpy as np
 
 import agents
-from sweeps.spec import AgentSpec, StudySpec
+from sweeps.spec import AgentSpec, StudySpec, eval_params
 from sweeps.stages.fly import RolloutBatch, fly
-from sweeps.stages.mask import eval_params
 from sweeps.storage.atomic import atomic_path
 
 SELECTION = "selection"
@@ -99,3 +98,12 @@ def kept_policies(run_path: Path, n_chunks: int, like):
         leaves.append(stacked[kept, agents_ix])
     policy = jax.tree.unflatten(treedef, leaves)
     return policy, kept, returns[kept, agents_ix]
+
+
+def with_selection(rows: list[dict], chosen: dict) -> list[dict]:
+    """Add each agent's kept chunk and validation R (``chosen``, as saved with
+    the policies) to its rows, in place; returns ``rows``."""
+    for r in rows:
+        r["kept_chunk"] = chosen["kept_chunk"][r["agent"]]
+        r["validation_R"] = chosen["validation_R"][r["agent"]]
+    return rows

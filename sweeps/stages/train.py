@@ -17,8 +17,7 @@ import agents
 from glider_jax import SoaringEnv
 from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
 from sweeps.distributed import AGENT_AXIS, agent_mesh
-from sweeps.spec import AgentSpec, StudySpec
-from sweeps.stages.mask import eval_params
+from sweeps.spec import AgentSpec, StudySpec, eval_params
 from sweeps.storage import checkpoints
 from sweeps.storage.progress import Progress
 

@@ -8,6 +8,7 @@ a folder without it is partial and is refused.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import jax
@@ -46,19 +47,25 @@ def read_selection(path: Path) -> dict | None:
     return json.loads((path / META).read_text()).get("selection")
 
 
-def load_policies(path: Path):
-    """(policy batch, agent table, spec) from a folder written by save_policies."""
+def _read_meta(path: Path) -> tuple[dict, StudySpec, list[AgentSpec]]:
     meta_file = path / META
     if not (path / "policy").is_dir() or not meta_file.is_file():
         raise UsageError(f"{path} holds no complete saved agents (need policy/ and "
                          f"{META}); allowed: a run's 'agents' folder")
     meta = json.loads(meta_file.read_text())
-    spec = StudySpec.from_dict(meta["spec"])
     table = [AgentSpec(a["group"], tuple(a["cues"]), tuple(a["train_start"]),
                        a["seed"]) for a in meta["agents"]]
-    from sweeps.stages.train import td3_config
+    return meta, StudySpec.from_dict(meta["spec"]), table
 
-    config = td3_config(spec)
+
+def load_policies(path: Path, config_of: Callable[[StudySpec], agents.TD3Config]
+                  ) -> tuple[agents.Policy, list[AgentSpec], StudySpec]:
+    """(policy batch, agent table, spec) from a folder written by save_policies.
+
+    ``config_of(spec)`` (stages.train.td3_config) must give the saved TD3 config.
+    """
+    meta, spec, table = _read_meta(path)
+    config = config_of(spec)
     if config.to_dict() != meta["config"]:
         raise UsageError(f"{path} was saved with another TD3 config than its spec "
                          "gives; refusing to load it")
