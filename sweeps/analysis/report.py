@@ -110,8 +110,8 @@ def _protocol(spec: dict) -> str:
     return (f"{spec['total_steps']} steps per agent; training episodes start "
             f"{heading}; each agent keeps its chunk snapshot with the highest R on "
             "validation flights from its training start, and S0 keeps its seed with "
-            "the highest validation R (sweeps/selection.py). Evaluation flights start "
-            "along +x from the eight starts.")
+            "the highest validation R (sweeps/stages/select.py). Evaluation flights "
+            "start along +x from the eight starts.")
 
 
 def write_report(run_path: Path) -> Path:
