@@ -25,18 +25,10 @@ from sweeps.storage.progress import Progress
 GROUPS_PER_DEVICE = 2
 
 
-#: Rewards (J/kg per 1 s step, up to ~100) are stored times 0.01: measured on the
-#: all-cue agent, 3 seeds, 40k steps, the mean R over the eight starts of the best
-#: seed reached 6215 J/kg with 0.01 and 5061 J/kg with 1.0 (agents/README.md).
+#: Rewards (J/kg per 1 s step, up to ~100) are stored times 0.01, and the TD3
+#: settings beyond agents.TD3Config's defaults; the measurements behind both are in
+#: agents/README.md, "Study settings: measurements".
 REWARD_SCALE = 0.01
-
-
-#: TD3 settings of the study beyond agents.TD3Config's defaults, measured on the
-#: all-cue agent, random start heading, 24 seeds x 40k steps each, flown from the
-#: eight starts every 5k steps (agents/README.md): learning rate 1e-3 for actor and
-#: critic (the TD3 paper's; median agent 6,326 J/kg at 30k against 6,124 with
-#: 3e-4) and target smoothing noise 0.1 clipped at 0.25 (best-of-3 by validation
-#: 6,390 J/kg at 30k against 6,354 with 0.2 / 0.5).
 STUDY_TD3 = {"learning_rate": 1e-3, "policy_noise": 0.1, "noise_clip": 0.25}
 
 
