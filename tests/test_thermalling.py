@@ -10,6 +10,7 @@ import pytest
 from glider_jax import GaussianUpdraft, SoaringEnv, UniformWind
 from glider_jax.airframe import Airframe
 from glider_jax.env_params import make_env_params
+from glider_jax.trim import glide_condition
 from pilots.thermalling import (
     ThermallingPilot,
     ekf_reset,
@@ -17,7 +18,6 @@ from pilots.thermalling import (
     fly_pilot,
     polar_sink,
 )
-from glider_jax.trim import glide_condition
 
 #: STUDY.md's eight evaluation starts (m north, m east), heading +x.
 STARTS = ((-50.0, -50.0), (0.0, -70.7), (50.0, -50.0), (70.7, 0.0),
