@@ -183,7 +183,8 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
 def test_rollouts_compile_once_across_stages(tiny_run):
     """Validation, evaluation and later calls share one compiled rollout block,
     although each creates its own SoaringEnv."""
-    from sweeps.stages.fly import RolloutBatch, _flyer, fly
+    from agents.evaluate import batched_rollouts
+    from sweeps.stages.fly import RolloutBatch, fly
 
     policy, table, _ = load_policies(tiny_run / "agents", td3_config)
     for n in (3, 5):
@@ -191,5 +192,4 @@ def test_rollouts_compile_once_across_stages(tiny_run):
         for a in range(n):
             batch.add(a % len(table), eval_params(EVAL_STARTS[a % 8], ()))
         fly(policy, batch, jax.random.PRNGKey(n))
-    assert _flyer.cache_info().currsize == 1
-    assert _flyer(SoaringEnv(), 100)._cache_size() == 1
+    assert batched_rollouts(SoaringEnv(), 100, True)._cache_size() == 1
