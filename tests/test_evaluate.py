@@ -82,11 +82,11 @@ def test_repeated_evaluation_compiles_once(states):
     """New keys and new parameter values reuse the compiled rollouts."""
     from pendulum_env import PendulumEnv
 
-    from agents.evaluate import _batched_rollouts
+    from agents.evaluate import batched_rollouts
 
     env = PendulumEnv()  # its own cache entry, whatever other tests compiled
     params = env.default_params
     for seed in range(3):
         params = params.replace(max_speed=params.max_speed + 0.5 * seed)
         agents.evaluate(states, env, params, jax.random.PRNGKey(seed), episodes=2)
-    assert _batched_rollouts(env, None, False)._cache_size() == 1
+    assert batched_rollouts(env, None, False)._cache_size() == 1
