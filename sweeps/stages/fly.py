@@ -109,7 +109,8 @@ PILOT_IDENTITY = {"agent": -1, "agent_group": "B3", "agent_cues": "classical",
                   "train_start_x": "", "train_start_y": "", "seed": ""}
 
 
-def flight_labels(stage: str, cues_live: str, eval_start: int, start,
+def flight_labels(stage: str, cues_live: str, eval_start: int,
+                  start: tuple[float, float],
                   held_cue: str = "", fixed_choice: str = "live") -> dict:
     """The labels of one flight (RolloutBatch.add's keywords): stage, cue setting
     and start (index and position, m)."""
@@ -125,7 +126,8 @@ def agent_identity(index: int, agent: AgentSpec) -> dict:
             "train_start_y": agent.train_start[1], "seed": agent.seed}
 
 
-def row(labels: dict, identity: dict, ret, steps, survived) -> dict:
+def row(labels: dict, identity: dict, ret: float, steps: int, survived: bool
+        ) -> dict:
     """One tidy row (storage.results.COLUMNS) of a flight: its labels, who flew
     it, R (J/kg), its steps and the success flags. Agents and pilot alike."""
     return {**labels, **identity, "R": float(ret), "steps": int(steps),
