@@ -11,10 +11,10 @@ import pytest
 import agents
 from glider_jax import SoaringEnv
 from sweeps.cli import main
-from sweeps.masking import eval_params
-from sweeps.policy_store import load_policies
-from sweeps.results import read_csv
-from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, preset
+from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, eval_params, preset
+from sweeps.stages.train import td3_config
+from sweeps.storage.policies import load_policies
+from sweeps.storage.results import read_csv
 
 FIGURES = ("fig07_reference_flight", "fig08_missing_cue", "fig10_single_cue",
            "fig12_tau_pairs", "fig13_aw_pairs", "fig14_attitude", "fig16_retrained",
@@ -70,7 +70,7 @@ def test_candidates_are_statistics_of_the_reference_flight(tiny_run):
 def test_csv_returns_equal_agents_evaluate(tiny_run):
     """R in the CSV equals agents.evaluate for the saved agents and the same
     starts, cue masks and fixed values (held cues from the candidates)."""
-    policy, table, _ = load_policies(tiny_run / "agents")
+    policy, table, _ = load_policies(tiny_run / "agents", td3_config)
     rows = read_csv(tiny_run / "results.csv")
     cand = np.load(tiny_run / "trajectories.npz")["candidates"]
     picked = [r for r in rows if r["stage"] in ("S0", "S4")][:6]
@@ -154,10 +154,10 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
     """Each saved agent is its snapshot with the highest validation R, and that R
     is what agents.evaluate gives for it from its training start along the
     validation headings."""
-    from sweeps.policy_store import read_selection
-    from sweeps.selection import SELECTION, validation_headings
+    from sweeps.stages.select import SELECTION, validation_headings
+    from sweeps.storage.policies import read_selection
 
-    policy, table, spec = load_policies(tiny_run / "agents")
+    policy, table, spec = load_policies(tiny_run / "agents", td3_config)
     chosen = read_selection(tiny_run / "agents")
     files = sorted((tiny_run / SELECTION).glob("chunk_*.npz"))
     assert len(files) == spec.total_steps // spec.chunk_steps
@@ -184,9 +184,9 @@ def test_rollouts_compile_once_across_stages(tiny_run):
     """Validation, evaluation and later calls share one compiled rollout block,
     although each creates its own SoaringEnv."""
     from agents.evaluate import batched_rollouts
-    from sweeps.evaluation import RolloutBatch, fly
+    from sweeps.stages.fly import RolloutBatch, fly
 
-    policy, table, _ = load_policies(tiny_run / "agents")
+    policy, table, _ = load_policies(tiny_run / "agents", td3_config)
     for n in (3, 5):
         batch = RolloutBatch()
         for a in range(n):

@@ -8,7 +8,7 @@ a folder without it is partial and is refused.
 from __future__ import annotations
 
 import json
-import os
+from collections.abc import Callable
 from pathlib import Path
 
 import jax
@@ -17,8 +17,9 @@ import orbax.checkpoint as ocp
 import agents
 from agents.checkpoint import abstract_state
 from glider_jax import SoaringEnv
-from sweeps.rundir import UsageError, atomic_write_text
 from sweeps.spec import AgentSpec, StudySpec
+from sweeps.storage.atomic import atomic_path, atomic_write_text
+from sweeps.storage.rundir import UsageError
 
 META = "agents.json"
 
@@ -31,15 +32,14 @@ def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
     """
     if path.exists():
         raise FileExistsError(f"refusing to overwrite {path}")
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.mkdir(parents=True)
-    with ocp.StandardCheckpointer() as ckptr:
-        ckptr.save(tmp.absolute() / "policy", agents.policy_of(state))
-        ckptr.wait_until_finished()
     meta = {"spec": spec.to_dict(), "config": config.to_dict(),
             "agents": [a.__dict__ for a in table], "selection": selection}
-    atomic_write_text(tmp / META, json.dumps(meta, indent=1))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.mkdir(parents=True)
+        with ocp.StandardCheckpointer() as ckptr:
+            ckptr.save(tmp.absolute() / "policy", agents.policy_of(state))
+            ckptr.wait_until_finished()
+        atomic_write_text(tmp / META, json.dumps(meta, indent=1))
 
 
 def read_selection(path: Path) -> dict | None:
@@ -47,19 +47,25 @@ def read_selection(path: Path) -> dict | None:
     return json.loads((path / META).read_text()).get("selection")
 
 
-def load_policies(path: Path):
-    """(policy batch, agent table, spec) from a folder written by save_policies."""
+def _read_meta(path: Path) -> tuple[dict, StudySpec, list[AgentSpec]]:
     meta_file = path / META
     if not (path / "policy").is_dir() or not meta_file.is_file():
         raise UsageError(f"{path} holds no complete saved agents (need policy/ and "
                          f"{META}); allowed: a run's 'agents' folder")
     meta = json.loads(meta_file.read_text())
-    spec = StudySpec.from_dict(meta["spec"])
     table = [AgentSpec(a["group"], tuple(a["cues"]), tuple(a["train_start"]),
                        a["seed"]) for a in meta["agents"]]
-    from sweeps.training import td3_config
+    return meta, StudySpec.from_dict(meta["spec"]), table
 
-    config = td3_config(spec)
+
+def load_policies(path: Path, config_of: Callable[[StudySpec], agents.TD3Config]
+                  ) -> tuple[agents.Policy, list[AgentSpec], StudySpec]:
+    """(policy batch, agent table, spec) from a folder written by save_policies.
+
+    ``config_of(spec)`` (stages.train.td3_config) must give the saved TD3 config.
+    """
+    meta, spec, table = _read_meta(path)
+    config = config_of(spec)
     if config.to_dict() != meta["config"]:
         raise UsageError(f"{path} was saved with another TD3 config than its spec "
                          "gives; refusing to load it")

@@ -15,16 +15,15 @@ never used to choose).
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import jax
 import numpy as np
 
 import agents
-from sweeps.evaluation import RolloutBatch, fly
-from sweeps.masking import eval_params
-from sweeps.spec import AgentSpec, StudySpec
+from sweeps.spec import AgentSpec, StudySpec, eval_params
+from sweeps.stages.fly import RolloutBatch, fly
+from sweeps.storage.atomic import atomic_path
 
 SELECTION = "selection"
 #: Validation headings per agent when the training heading is drawn.
@@ -76,10 +75,9 @@ def save_snapshot(run_path: Path, chunk: int, state, validator: Validator
     leaves = [np.asarray(x) for x in jax.tree.leaves(policy)]
     path = _file(run_path, chunk)
     path.parent.mkdir(exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.npz")
-    np.savez(tmp, validation_R=returns,
-             **{f"leaf_{j}": x for j, x in enumerate(leaves)})
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        np.savez(tmp, validation_R=returns,
+                 **{f"leaf_{j}": x for j, x in enumerate(leaves)})
     return returns
 
 
@@ -100,3 +98,12 @@ def kept_policies(run_path: Path, n_chunks: int, like):
         leaves.append(stacked[kept, agents_ix])
     policy = jax.tree.unflatten(treedef, leaves)
     return policy, kept, returns[kept, agents_ix]
+
+
+def with_selection(rows: list[dict], chosen: dict) -> list[dict]:
+    """Add each agent's kept chunk and validation R (``chosen``, as saved with
+    the policies) to its rows, in place; returns ``rows``."""
+    for r in rows:
+        r["kept_chunk"] = chosen["kept_chunk"][r["agent"]]
+        r["validation_R"] = chosen["validation_R"][r["agent"]]
+    return rows

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from sweeps import paper_reference as paper
-from sweeps.optimum import CSV_NAME
-from sweeps.results import read_csv
-from sweeps.rundir import atomic_write_text
+from sweeps.analysis import paper_numbers as paper
 from sweeps.spec import EVAL_STARTS, eval_start_index
+from sweeps.stages.optimum import CSV_NAME
+from sweeps.storage.atomic import atomic_write_text
+from sweeps.storage.results import read_csv
 
 
 def _table5(summary: dict) -> list[str]:
@@ -110,8 +110,8 @@ def _protocol(spec: dict) -> str:
     return (f"{spec['total_steps']} steps per agent; training episodes start "
             f"{heading}; each agent keeps its chunk snapshot with the highest R on "
             "validation flights from its training start, and S0 keeps its seed with "
-            "the highest validation R (sweeps/selection.py). Evaluation flights start "
-            "along +x from the eight starts.")
+            "the highest validation R (sweeps/stages/select.py). Evaluation flights "
+            "start along +x from the eight starts.")
 
 
 def write_report(run_path: Path) -> Path:

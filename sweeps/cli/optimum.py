@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
-from sweeps.rundir import UsageError
+import argparse
+
+from sweeps.storage.rundir import UsageError
 
 
-def cmd_optimum(args) -> None:
+def cmd_optimum(args: argparse.Namespace) -> None:
+    """Write optimum.csv (B2) for the eight evaluation starts into --out."""
     if args.restarts < 1:
         raise UsageError(f"--restarts = {args.restarts} is invalid; allowed: >= 1")
     if (args.out / "optimum.csv").exists():
         raise UsageError(f"{args.out / 'optimum.csv'} already exists; choose a new "
                          "--out")
-    from sweeps.optimum import run_optimum
+    from sweeps.stages.optimum import run_optimum
 
     args.out.mkdir(parents=True, exist_ok=True)
     rows = run_optimum(args.out, restarts=args.restarts)
