@@ -1,4 +1,4 @@
-"""Aerodynamic forces and moments of the glider (AIRFRAME.md conventions).
+"""Aerodynamic forces and moments of the glider (docs/airframe.md).
 
 Linear coefficients in alpha, beta, the non-dimensional rates and the surfaces;
 parabolic drag CD = CD0 + k CL^2. Forces in body axes (x forward, y right, z down),

@@ -1,6 +1,6 @@
 """The paper's glider: mass, geometry, aerodynamic derivatives and controller gains.
 
-Every default is the value of ``shared/AIRFRAME.md`` (itself built on the paper's
+Every default is listed with its source in ``docs/airframe.md`` (built on the paper's
 Tables 1-3); the comment beside each field names its basis. SI units and radians.
 """
 
@@ -17,7 +17,7 @@ from glider_jax.validation import check_range
 
 DEG = math.pi / 180.0
 
-#: Standard gravity, m/s^2 (AIRFRAME.md conventions).
+#: Standard gravity, m/s^2 (3rd CGPM, 1901).
 GRAVITY = 9.80665
 
 
@@ -36,11 +36,11 @@ class Airframe:
     span: float = 4.95  # m, paper Table 1
     aspect_ratio: float = 26.56  # paper Table 1 (= b^2 / S)
     chord: float = 0.193  # m, MAC of a taper-0.5 trapezoid with the paper's S, b
-    ixx: float = 3.0  # kg m^2, mass build-up (AIRFRAME.md)
+    ixx: float = 3.0  # kg m^2, mass build-up (docs/airframe.md)
     iyy: float = 0.75  # kg m^2, mass build-up
     izz: float = 3.7  # kg m^2, mass build-up
     ixz: float = 0.04  # kg m^2, mass build-up
-    air_density: float = 1.225  # kg/m^3, constant below 1 km (AIRFRAME.md)
+    air_density: float = 1.225  # kg/m^3, ISA sea level, constant below 1 km
     gravity: float = GRAVITY  # m/s^2
 
     # Longitudinal aerodynamics
@@ -72,7 +72,7 @@ class Airframe:
     cn_da: float = -0.020  # adverse yaw
     cn_dr: float = -0.028  # rudder arm
 
-    # Surface limits, rad (AIRFRAME.md)
+    # Surface limits, rad (docs/airframe.md, Surface limits)
     de_limit: float = 30.0 * DEG
     da_limit: float = 20.0 * DEG
     dr_limit: float = 25.0 * DEG

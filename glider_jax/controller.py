@@ -1,4 +1,4 @@
-"""The PI-feedforward attitude controller (paper eq. 4, Table 3; AIRFRAME.md).
+"""The PI-feedforward attitude controller (paper eq. 4, Table 3; docs/airframe.md).
 
 u = Kp e + Ki integral(e) - Kf omega, e = setpoint - angle, omega the body rate
 (q for pitch, p for roll) as rate damping; u in rad of surface deflection.

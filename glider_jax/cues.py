@@ -1,4 +1,4 @@
-"""The 12 sensorimotor cues of the paper (section 2.4, Table 4), in STUDY.md's order.
+"""The 12 sensorimotor cues of the paper (section 2.4, Table 4; docs/conventions.md).
 
 Units (SI, before the scale K): p, q, r in rad/s (body rates); V_h in m/s (vertical
 ground speed, up positive); V_a in m/s (airspeed); alpha, beta, theta, roll in rad;

@@ -2,7 +2,7 @@
 
 Flat, non-rotating Earth (NED); the state's velocity is ground-relative in body
 axes; aerodynamics see the air-relative velocity and the rotary-gust roll rate
-p_g = tau / b (AIRFRAME.md, Wind).
+p_g = tau / b (docs/airframe.md, Wind terms).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Parameters of the soaring task (paper sections 2.2-2.3, STUDY.md).
+"""Parameters of the soaring task (paper sections 2.2-2.3, docs/conventions.md).
 
 Everything one may vmap over is a pytree leaf; the time steps and the episode
 length fix array shapes and loop counts, so they are static fields.
@@ -38,7 +38,7 @@ class EnvParams:
 
     airframe: Airframe = Airframe()
     updraft: object = GaussianUpdraft()
-    start_x: float = -50.0  # m north, STUDY.md S0 training start
+    start_x: float = -50.0  # m north, S0 training start (paper section 2.3.4)
     start_y: float = -50.0  # m east
     start_altitude: float = 100.0  # m, paper section 2.3.4
     start_airspeed: float = 8.0  # m/s, paper section 2.3.4

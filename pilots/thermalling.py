@@ -1,4 +1,4 @@
-"""A classical thermalling pilot without learning (STUDY.md B3): ArduPilot's scheme.
+"""A classical thermalling pilot (docs/study.md, B3): ArduPilot's scheme, no learning.
 
 ArduPilot's soaring mode (ArduSoar; Tabor, Guilliard and Kolobov, IROS 2018) in
 the same simulator, flying the same actions in [-1, 1]^2 that SoaringEnv maps to
