@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import numpy as np
 from flax import struct
 
@@ -74,7 +75,7 @@ class EnvParams:
                     high=PAPER_ROLL_LIMIT * (1 + 1e-9), low_open=True)
         check_shape("EnvParams.cue_mask", self.cue_mask, (NUM_CUES,))
         check_shape("EnvParams.cue_fixed", self.cue_fixed, (NUM_CUES,))
-        check_range("EnvParams.cue_mask", self.cue_mask, low=0.0, high=1.0)
+        check_mask_values("EnvParams.cue_mask", self.cue_mask)
         check_range("EnvParams.cue_fixed", self.cue_fixed, low=-1e6, high=1e6)
         self._validate_envelope()
         self._validate_timing()
@@ -121,6 +122,25 @@ class EnvParams:
                 f"agent_step_s / n for a whole number n >= 1"
             )
         check_range("EnvParams.episode_steps", self.episode_steps, low=1, high=1e5)
+
+
+def check_mask_values(name: str, value) -> None:
+    """Raise ValueError unless every element of ``value`` is exactly 0 or 1.
+
+    A fractional mask would blend the live cue with the fixed value, which no
+    stage of the study means; the message names the field, the offending value
+    and the allowed values. Tracers (inside a jit) are let through.
+    """
+    if isinstance(value, jax.core.Tracer):
+        return
+    arr = np.asarray(value, dtype=np.float64)
+    bad = (arr != 0.0) & (arr != 1.0)  # NaN is bad too
+    if np.any(bad):
+        shown = arr[bad].flat[0]
+        raise ValueError(
+            f"{name} = {shown:g} is not allowed; allowed values: 0 (show "
+            "cue_fixed) or 1 (show the live cue)"
+        )
 
 
 def make_env_params(**overrides) -> EnvParams:
