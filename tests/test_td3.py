@@ -63,6 +63,16 @@ def test_training_changes_params_and_targets_lag(chunked_and_single):
     assert np.isnan(m["critic_loss"][0]) and np.all(np.isfinite(m["critic_loss"][1:]))
 
 
+def test_policy_delay_two_critic_updates_per_actor_update(chunked_and_single):
+    """Adam's own step counters: one critic update per env step after the 100
+    warm-up steps, one actor (and target) update per policy_delay = 2 of them."""
+    (s, _), _, _, _ = chunked_and_single
+    cfg = tiny_config()
+    n_critic = cfg.total_steps - cfg.learning_starts
+    assert int(s.critic_opt[0].count) == n_critic == 300
+    assert int(s.actor_opt[0].count) == n_critic // cfg.policy_delay == 150
+
+
 def _assert_close(a, b) -> None:
     for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
         np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)
