@@ -7,7 +7,8 @@ default 0.02 s RK4 step, sampled every 0.1 s. Settling time: the time after whic
 the angle stays within 2 % of the step of the setpoint (0.9 deg for the roll step,
 0.1 deg for the pitch step); the +-1 deg figure is printed too. Overshoot: the
 peak beyond the setpoint, in % of the step. docs/controller.md tabulates the
-figures printed here.
+figures printed here; the tests pin them within 10 % (or one 0.1 s sample, where
+10 % is less), and the gains to the paper's Table 3 (Zheng et al.).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import pytest
 import glider_jax
 from glider_jax.airframe import Airframe
 from glider_jax.closed_loop import hold_setpoints
+from glider_jax.controller import attitude_control
 from glider_jax.env_params import DEFAULT_PHYSICS_STEP
 from glider_jax.updraft import StillAir
 
@@ -31,6 +33,23 @@ DEG = math.pi / 180.0
 SAMPLE = 0.1  # s
 DURATION = 30.0  # s
 BAND = 0.02  # settling band, fraction of the step
+
+#: Paper Table 3 (Zheng et al.): (Kp, Ki, Kf) of the pitch (theta) and roll loops.
+TABLE3 = {"pitch": (2.00, 1.50, 0.30), "roll": (0.80, 0.60, 0.15)}
+#: docs/controller.md, step responses: 90 % rise (s), overshoot (%), 2 % settling
+#: (s).
+DOC_ROLL = {"rise_90pct_s": 2.5, "overshoot_pct": 29.6, "settle_2pct_s": 13.1}
+DOC_PITCH = {"rise_90pct_s": 0.5, "overshoot_pct": 17.0, "settle_2pct_s": 3.4}
+
+
+def assert_near_doc(m: dict[str, float], doc: dict[str, float]) -> None:
+    """Each figure within 10 % of docs/controller.md; times also within one
+    sample, where 10 % of the figure is less than the 0.1 s sampling."""
+    for name, value in doc.items():
+        tol = 0.10 * value
+        if name.endswith("_s"):
+            tol = max(tol, SAMPLE + 1e-9)
+        assert abs(m[name] - value) <= tol, (name, m[name], value, tol)
 
 
 def _respond(setpoints):
@@ -110,9 +129,7 @@ def test_roll_step_45_deg(roll_step, trim_pitch):
     pitch_dip = np.max(np.abs(euler[:, 1] - trim_pitch))
     _report("roll 45 deg", m, f"; pitch excursion {pitch_dip:.1f} deg, airspeed "
             f"{speed.min():.1f}-{speed.max():.1f} m/s")
-    assert m["rise_90pct_s"] < 5.0
-    assert m["overshoot_pct"] < 50.0
-    assert m["settle_2pct_s"] < 20.0
+    assert_near_doc(m, DOC_ROLL)
     assert m["final_error_deg"] < 0.1
     # The pitch loop holds the pitch through the turn entry, back to trim.
     assert abs(euler[-1, 1] - trim_pitch) < 0.1
@@ -124,13 +141,45 @@ def test_pitch_step_5_deg(pitch_step, trim_pitch):
     euler, speed = pitch_step
     m = step_metrics(euler[:, 1], trim_pitch, trim_pitch + 5.0)
     _report("pitch +5 deg", m, f"; airspeed {speed[0]:.1f} -> {speed[-1]:.2f} m/s")
-    assert m["rise_90pct_s"] < 2.0
-    assert m["overshoot_pct"] < 25.0
-    assert m["settle_2pct_s"] < 10.0
+    assert_near_doc(m, DOC_PITCH)
     assert m["final_error_deg"] < 0.02
     assert np.max(np.abs(euler[:, 0])) < 1e-6
     # Holding a higher pitch slows the glide (the phugoid is held off).
     assert 7.5 < speed[-1] < 9.0
+
+
+def test_gains_are_the_papers_table_3():
+    af = Airframe()
+    assert (af.pitch_kp, af.pitch_ki, af.pitch_kf) == TABLE3["pitch"]
+    assert (af.roll_kp, af.roll_ki, af.roll_kf) == TABLE3["roll"]
+
+
+def test_control_law_uses_table_3():
+    """Eq. 4 by hand with Table 3's gains: u = Kp e + Ki int(e) - Kf omega, the
+    aileron da = u_phi and the elevator de = de_trim - u_theta, each term alone
+    (errors, integrals and rates small enough that nothing saturates)."""
+    af = Airframe()
+    (pkp, pki, pkf), (rkp, rki, rkf) = TABLE3["pitch"], TABLE3["roll"]
+    euler = jnp.array([0.0, 0.05, 0.0])
+    v = jnp.asarray(12.0)
+
+    def surfaces(e_theta=0.0, e_phi=0.0, i_theta=0.0, i_phi=0.0, p=0.0, q=0.0):
+        setpoints = jnp.array([0.05 + e_theta, e_phi])
+        rates = jnp.array([p, q, 0.0])
+        out = attitude_control(af, euler, rates, v, setpoints,
+                               jnp.array([i_theta, i_phi]))
+        return np.asarray(out)
+
+    de_trim = surfaces()[0]
+    assert surfaces()[1] == 0.0 and surfaces()[2] == 0.0
+    x = 0.02
+    cases = [({"e_phi": x}, 1, rkp * x), ({"i_phi": x}, 1, rki * x),
+             ({"p": x}, 1, -rkf * x), ({"e_theta": x}, 0, de_trim - pkp * x),
+             ({"i_theta": x}, 0, de_trim - pki * x), ({"q": x}, 0,
+                                                      de_trim + pkf * x)]
+    for kwargs, axis, expected in cases:
+        assert surfaces(**kwargs)[axis] == pytest.approx(expected, rel=1e-12,
+                                                         abs=1e-15), kwargs
 
 
 def test_metrics_helper_on_a_known_response():

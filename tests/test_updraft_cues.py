@@ -17,6 +17,7 @@ import glider_jax
 from glider_jax import CUE_NAMES, EnvParams, GaussianUpdraft, SoaringEnv
 from glider_jax.airframe import Airframe
 from glider_jax.cues import cues_si
+from glider_jax.dynamics import flight_derivative
 from glider_jax.env import EnvState
 from glider_jax.state import FlightState
 from glider_jax.updraft import UniformWind
@@ -140,6 +141,43 @@ def test_tau_sign_and_the_roll_it_causes(east, sign):
     assert sign * p[1] > 0.0 and sign * roll[-1] > 0.0
     assert abs(roll[-1]) > 1e-3  # a clear effect within 0.5 s
     assert np.max(np.abs(np.asarray(uniform.euler[:, 0]))) < 1e-9
+
+
+@pytest.mark.parametrize(("north", "east", "roll_deg"),
+                         [(0.0, 10.0, 0.0), (-20.0, -15.0, 25.0), (30.0, 35.0, -40.0)])
+def test_rotary_gust_moments_are_the_roll_damping_of_p_g(ref, north, east,
+                                                         roll_deg):
+    """The updraft gradient acts as a roll rate p_g = tau / b seen by the roll
+    damping: against a uniform updraft of the same V_w at the CG (same air data),
+    the moments change by dL = -Cl_p (b / 2V) (tau / b) q S b and dN = -Cn_p
+    (b / 2V) (tau / b) q S b, with tau, V and q = rho V^2 / 2 computed here
+    (eq. 5, own wingtips) and the moments read off I dw/dt (the w x I w terms are
+    the same in both fields)."""
+    af = Airframe()
+    state, surfaces = glider_jax.trim_glide(10.0)
+    euler = state.euler.at[0].set(roll_deg * DEG)
+    state = state.replace(pos_ned=jnp.array([north, east, -100.0]), euler=euler)
+    pos, vel, eul = (np.asarray(a) for a in (state.pos_ned, state.vel_body,
+                                              state.euler))
+    v_w = float(ref.updraft(pos[0], pos[1]))
+    left, right = ref.wingtips(pos, eul, af.span)
+    tau = float(ref.updraft(left[0], left[1]) - ref.updraft(right[0], right[1]))
+    airspeed = float(np.linalg.norm(ref.air_velocity_body(pos, vel, eul)))
+    qbar_s_b = 0.5 * af.air_density * airspeed**2 * af.wing_area * af.span
+    p_g_hat = (tau / af.span) * af.span / (2.0 * airspeed)
+    expected_dl = -af.cl_p * p_g_hat * qbar_s_b
+    expected_dn = -af.cn_p * p_g_hat * qbar_s_b
+
+    def rate_dot(field):
+        return np.asarray(flight_derivative(af, field, state, surfaces, T0)[0].rates)
+
+    d = rate_dot(GaussianUpdraft()) - rate_dot(UniformWind(down=-v_w))
+    inertia = ref.inertia(af.ixx, af.iyy, af.izz, af.ixz)
+    dl, dm, dn = inertia @ d
+    assert abs(tau) > 1e-2 and abs(expected_dl) > 1e-2  # not vacuous
+    assert dl == pytest.approx(expected_dl, rel=1e-9)
+    assert dn == pytest.approx(expected_dn, rel=1e-9)
+    assert dm == pytest.approx(0.0, abs=1e-12)
 
 
 def test_observation_scales_a_w_and_tau_by_100():
