@@ -5,7 +5,9 @@ al. 2018) and the Flax parameter layout: a ReLU MLP with a tanh head for the
 actor, two Q heads on concat(obs, action), observations normalised by the
 pendulum's bounds (cos, sin in [-1, 1], thdot in [-8, 8]). The target networks
 are perturbed away from the online ones and the target-smoothing draws are large
-enough that the noise clip acts, so that neither can hide a wrong target.
+enough that the noise clip acts, so that neither can hide a wrong target. The
+last test checks that the training loop stores a termination (CountEnv) with its
+final observation and the flag eq. 8 reads.
 """
 
 from __future__ import annotations
