@@ -4,11 +4,13 @@
   and without a break condition firing.
 - The gradient the optimiser climbs matches central finite differences (float64,
   a 3 s horizon).
-- The result is never worse than an initialisation it is given, and its R is the
-  exact re-score of its actions.
+- Given only a poor initialisation (wings level past the updraft), a few Adam
+  steps beat it by a stated margin: a wrong-signed or inert gradient step leaves
+  the result at the initialisation.
 - run_optimum refuses to overwrite optimum.csv.
-- slow: from the updraft centre it reaches 95 % of AIRFRAME.md's steady-circling
-  estimate (7.2 kJ/kg -> 6840 J/kg); run_optimum writes its files.
+- slow: the result is never worse than an initialisation it is given (100 s
+  episodes); from the updraft centre it reaches 95 % of AIRFRAME.md's
+  steady-circling estimate (7.2 kJ/kg -> 6840 J/kg); run_optimum writes its files.
 """
 
 from __future__ import annotations
@@ -80,6 +82,36 @@ def test_gradient_matches_central_differences(x64):
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-4 * np.abs(fd).max())
 
 
+#: The stated margin (J/kg) by which 10 coarse Adam steps must beat the poor
+#: initialisation below (measured: 273 -> 503 J/kg).
+POOR_INIT_MARGIN = 100.0
+
+
+def test_optimum_beats_a_poor_initialisation():
+    """From 20 m east of the updraft's axis, heading north, wings level at zero
+    pitch for 20 s: the only initialisation (restarts = 1, so no generated
+    circling start can carry the result); 10 coarse Adam steps must gain
+    POOR_INIT_MARGIN J/kg over it. Both Rs are exact (step_env) scores: R is the
+    sum of the returned trajectory's rewards, and init_R the initialisation's."""
+    params = make_env_params(start_x=-40.0, start_y=20.0, physics_step_s=0.05,
+                             episode_steps=20)
+    poor = constant_actions(params, 0.0, 0.0)
+    res = op.optimise_episode(params, KEY, restarts=1, iterations=10,
+                              fine_iterations=0, keep=1, init_actions=poor[None],
+                              coarse_step_s=0.1)
+    poor_r, best_r = float(res.init_R), float(res.R)
+    np.testing.assert_allclose(np.asarray(res.init_all_R), [poor_r])
+    assert best_r == pytest.approx(float(res.trajectory.reward.sum()), rel=1e-6)
+    assert best_r >= poor_r + POOR_INIT_MARGIN, (poor_r, best_r)
+    assert float(np.abs(np.asarray(res.actions) - np.asarray(poor)).max()) > 0.05
+    np.testing.assert_allclose(np.asarray(res.setpoints_rad),
+                               np.asarray(res.actions) * [10 * DEG, 60 * DEG],
+                               rtol=1e-6)
+    assert res.trajectory.altitude.shape == (params.episode_steps + 1,)
+    assert int(res.steps) == params.episode_steps
+
+
+@pytest.mark.slow
 def test_never_worse_than_given_initialisation():
     """R >= the exact R of a fixed policy given as a start; R is its own re-score."""
     params = make_env_params(start_x=0.0, start_y=0.0, physics_step_s=0.05)
