@@ -4,7 +4,8 @@ float64 is switched on only inside a test (``x64``) or a module (``x64_module``)
 and restored afterwards, so it never leaks into other modules. ``ref`` gives
 reference formulas written here from AIRFRAME.md and the paper, independently of
 glider_jax, for tests that must not take their expected values from the code
-under test.
+under test. ``tiny_run`` is the tiny preset of the study run end to end once per
+session, shared by the sweeps tests (read only).
 """
 
 from __future__ import annotations
@@ -96,3 +97,17 @@ def ref():
         wingtips=wingtips,
         air_velocity_body=air_velocity_body,
     )
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """The folder of ``glider-sweep paper --preset tiny``, run once per session.
+
+    Tests must only read it (tests/test_sweeps.py checks it is left untouched by
+    refused commands); a test that needs to change files works on a copy.
+    """
+    from sweeps.cli import main
+
+    out = tmp_path_factory.mktemp("sweep") / "run"
+    assert main(["paper", "--preset", "tiny", "--out", str(out)]) == 0
+    return out

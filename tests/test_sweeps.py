@@ -1,4 +1,8 @@
-"""End-to-end checks of glider-sweep on the tiny preset (a few agents and chunks)."""
+"""End-to-end checks of glider-sweep on the tiny preset (a few agents and chunks).
+
+The run itself is the session fixture ``tiny_run`` (tests/conftest.py), shared
+with tests/test_study_numbers.py and tests/test_selection_rule.py.
+"""
 
 from __future__ import annotations
 
@@ -19,13 +23,6 @@ from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, preset
 FIGURES = ("fig07_reference_flight", "fig08_missing_cue", "fig10_single_cue",
            "fig12_tau_pairs", "fig13_aw_pairs", "fig14_attitude", "fig16_retrained",
            "fig17_trajectories", "fig_yardsticks", "training_curves")
-
-
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sweep") / "run"
-    assert main(["paper", "--preset", "tiny", "--out", str(out)]) == 0
-    return out
 
 
 def test_every_output_exists_and_parses(tiny_run):
