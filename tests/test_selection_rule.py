@@ -1,0 +1,180 @@
+"""Which snapshot and which seed the study keeps, and where it validates them.
+
+- sweeps.selection keeps each agent's snapshot with the highest validation R,
+  ties to the later chunk: checked on a validation table written by hand, with
+  the expected choice written by hand beside it;
+- aggregate.best_s0_agent picks the S0 seed with the highest validation R, ties
+  to the lower index (hand-written rows);
+- on the tiny run, the training stage's save step keeps a non-final chunk when
+  the validation table says so (the run's own snapshots, their validation R
+  rewritten on a copy; nothing is retrained);
+- the validation flights are never the evaluation flights: with the updraft
+  centred at the origin a flight is fixed, up to a rotation about the centre, by
+  its distance from the centre and its heading relative to the bearing from the
+  centre, and no validation flight shares both with an evaluation flight.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+
+import jax
+import numpy as np
+import pytest
+
+from agents.evaluate import Policy
+from agents.spaces import Scaling
+from sweeps import aggregate, selection
+from sweeps.masking import own_cue_flights
+from sweeps.spec import EVAL_STARTS, PRESETS, preset
+
+#: Validation R (J/kg), chunks x agents, and the snapshot to keep, by hand: the
+#: highest R of each column, the later chunk on a tie.
+VALIDATION_R = np.array([
+    [900.0, 100.0, 500.0, 200.0, -50.0],
+    [300.0, 800.0, 500.0, 200.0, -40.0],
+    [400.0, 200.0, 100.0, 200.0, -60.0],
+])
+KEPT_BY_HAND = [0, 1, 1, 2, 1]
+
+
+class _TableValidator:
+    """Stands in for selection.Validator: returns row k of a table at chunk k."""
+
+    def __init__(self, table):
+        self.table, self.calls = table, 0
+
+    def returns(self, policy):
+        out = self.table[self.calls]
+        self.calls += 1
+        return out
+
+
+def _policy(chunk: int, n_agents: int) -> Policy:
+    """A fake policy batch whose every leaf encodes (chunk, agent)."""
+    tag = 10.0 * chunk + np.arange(n_agents, dtype=np.float32)
+    actor = {"params": {"w": np.repeat(tag[:, None, None], 6, 1).repeat(2, 2),
+                        "b": tag[:, None] + np.zeros((1, 3), np.float32)}}
+    ones = np.ones((n_agents, 2), np.float32)
+    return Policy(actor=actor, scaling=Scaling(ones * chunk, ones, -ones, ones))
+
+
+def test_kept_snapshot_on_a_hand_written_table(tmp_path):
+    n_chunks, n_agents = VALIDATION_R.shape
+    validator = _TableValidator(VALIDATION_R)
+    for k in range(n_chunks):
+        selection.save_snapshot(tmp_path, k, _policy(k, n_agents), validator)
+    policy, kept, val = selection.kept_policies(tmp_path, n_chunks,
+                                                _policy(0, n_agents))
+    assert kept.tolist() == KEPT_BY_HAND
+    np.testing.assert_array_equal(val, [900.0, 800.0, 500.0, 200.0, -40.0])
+    w = np.asarray(policy.actor["params"]["w"])[:, 0, 0]
+    np.testing.assert_array_equal(w, 10.0 * np.array(KEPT_BY_HAND) + np.arange(5))
+    np.testing.assert_array_equal(np.asarray(policy.scaling.obs_offset)[:, 0],
+                                  KEPT_BY_HAND)
+
+
+def _row(agent: int, validation_r: float, stage: str = "S0") -> dict:
+    return {"stage": stage, "agent": agent, "validation_R": validation_r}
+
+
+@pytest.mark.parametrize(("rows", "best"), [
+    ([_row(0, 10.0), _row(1, 30.0), _row(2, 20.0)], 1),
+    ([_row(0, 30.0), _row(1, 30.0), _row(2, 20.0)], 0),  # tie: the lower index
+    ([_row(2, 30.0), _row(1, 30.0), _row(0, 5.0)], 1),  # whatever the row order
+    ([_row(0, 1.0), _row(1, 2.0), _row(5, 99.0, "S4")], 1),  # S0 rows only
+])
+def test_best_s0_seed_by_hand(rows, best):
+    assert aggregate.best_s0_agent(rows) == best
+
+
+#: The tiny run's four agents over its three chunks, and the choice by hand.
+TINY_VALIDATION_R = np.array([
+    [900.0, 100.0, 500.0, 200.0],
+    [300.0, 800.0, 500.0, 200.0],
+    [400.0, 200.0, 100.0, 200.0],
+])
+TINY_KEPT_BY_HAND = [0, 1, 1, 2]
+
+
+def test_training_stage_saves_a_non_final_kept_chunk(tiny_run, tmp_path):
+    """The train stage re-entered on a copy of the tiny run (every chunk done,
+    the agents/ folder removed, the snapshots' validation R rewritten): the saved
+    policies are the chosen chunks' snapshots, not the final state."""
+    from sweeps import study
+    from sweeps.policy_store import load_policies, read_selection
+    from sweeps.rundir import RunDir
+    from sweeps.training import CHECKPOINTS, BatchTrainer
+
+    spec = preset("tiny")
+    n_chunks = spec.total_steps // spec.chunk_steps
+    assert TINY_VALIDATION_R.shape == (n_chunks, len(spec.agents()))
+    run = tmp_path / "run"
+    last = f"chunk_{n_chunks - 1:04d}"
+    shutil.copytree(tiny_run / CHECKPOINTS / last, run / CHECKPOINTS / last)
+    shutil.copytree(tiny_run / selection.SELECTION, run / selection.SELECTION)
+    snaps = []
+    for k in range(n_chunks):
+        path = run / selection.SELECTION / f"chunk_{k:04d}.npz"
+        data = dict(np.load(path))
+        data["validation_R"] = TINY_VALIDATION_R[k]
+        np.savez(path, **data)
+        snaps.append(data)
+    study._train_stage(RunDir(run, {"stage_seconds": {}, "stages_done": []}),
+                       BatchTrainer(spec), None)
+    chosen = read_selection(run / study.AGENTS)
+    assert chosen["kept_chunk"] == TINY_KEPT_BY_HAND
+    np.testing.assert_array_equal(chosen["validation_R"], [900, 800, 500, 200])
+    policy, _, _ = load_policies(run / study.AGENTS)
+    leaves = [np.asarray(x) for x in jax.tree.leaves(policy)]
+    for a, k in enumerate(TINY_KEPT_BY_HAND):
+        for j, leaf in enumerate(leaves):
+            np.testing.assert_array_equal(leaf[a], snaps[k][f"leaf_{j}"][a])
+    # Control: the first chunk's actor is not the final one (training moved it).
+    kernel = [j for j, x in enumerate(leaves) if x.ndim == 3]
+    assert any(not np.array_equal(snaps[0][f"leaf_{j}"][0],
+                                  snaps[n_chunks - 1][f"leaf_{j}"][0])
+               for j in kernel)
+
+
+def _relative_pose(x: float, y: float, heading: float) -> tuple[float, float]:
+    """(distance from the updraft centre m, heading - bearing from the centre
+    deg in (-180, 180]) of a flight starting at (x, y) heading `heading` rad."""
+    rel = math.degrees(heading - math.atan2(y, x))
+    rel = (rel + 180.0) % 360.0 - 180.0
+    return math.hypot(x, y), rel if rel != -180.0 else 180.0
+
+
+def _angle_gap(a: float, b: float) -> float:
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_validation_flights_are_never_evaluation_flights(name):
+    """Each preset's validation flights (from sweeps.selection's own batch) vs
+    its evaluation flights (sweeps.masking's): none shares distance and
+    relative heading; the closest is 22.5 deg away."""
+    spec = PRESETS[name]
+    assert spec.train_heading_spread_deg > 0.0
+    table = spec.agents()
+    val = selection.validation_batch(spec, table).params
+    ev = own_cue_flights(table, range(len(table)), "S0", spec.eval_starts).params
+    assert len(val) == len(table) * selection.VALIDATION_HEADINGS
+    eval_poses = {_relative_pose(float(p.start_x), float(p.start_y),
+                                 float(p.start_heading)) for p in ev}
+    assert {round(d, 6) for d, _ in eval_poses} == {round(50 * math.sqrt(2), 6)}
+    gaps = []
+    for p in val:
+        d, rel = _relative_pose(float(p.start_x), float(p.start_y),
+                                float(p.start_heading))
+        for d_e, rel_e in eval_poses:
+            if abs(d - d_e) < 1e-6:
+                gaps.append(_angle_gap(rel, rel_e))
+    # Evaluation flights sit at multiples of 45 deg; validation headings at odd
+    # multiples of 22.5 deg (spread 180 deg, 8 headings): 22.5 deg apart.
+    assert gaps and min(gaps) == pytest.approx(22.5, abs=1e-6)
+    # The evaluation flights head along +x from the eight starts.
+    assert all(float(p.start_heading) == 0.0 for p in ev)
+    assert {(float(p.start_x), float(p.start_y)) for p in ev} == {
+        EVAL_STARTS[s] for s in spec.eval_starts}
