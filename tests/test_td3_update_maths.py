@@ -198,9 +198,9 @@ def test_actor_step_raises_q1_and_blends_the_targets(setup):
         return np.mean(ref_q(state.critic, batch["obs"],
                              ref_actor(actor, batch["obs"]), 0))
 
-    np.testing.assert_allclose(float(loss), -q1(state.actor), rtol=1e-5)
     gain = q1(new.actor) - q1(state.actor)
     assert gain > 0.0, gain
+    np.testing.assert_allclose(float(loss), -q1(state.actor), rtol=1e-5)
 
     def loss(actor):  # eq. 10 in jnp (float32), for its gradient
         o = jnp.asarray(batch["obs"] / OBS_HIGH, jnp.float32)
