@@ -20,15 +20,22 @@ from glider_jax import SoaringEnv, make_env_params
 ENV = SoaringEnv()
 
 
+@jax.jit
+def _headings_jit(params, keys):
+    return jax.vmap(lambda k: ENV.reset(k, params)[1])(keys).flight.euler[:, 2]
+
+
 def _reset_headings(params, n: int, seed: int = 0) -> np.ndarray:
+    """Start headings (rad) of n resets; one compile per n (float32 leaves)."""
+    params.validate()
     keys = jax.random.split(jax.random.PRNGKey(seed), n)
-    states = jax.vmap(lambda k: ENV.reset(k, params)[1])(keys)
-    return np.asarray(states.flight.euler[:, 2])
+    leaves = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), params)
+    return np.asarray(_headings_jit(leaves, keys))
 
 
 def test_zero_spread_keeps_the_papers_fixed_heading():
     params = make_env_params(start_heading_deg=30.0)
-    headings = _reset_headings(params, 64)
+    headings = _reset_headings(params, 4000)  # the size the next test compiles
     np.testing.assert_array_equal(headings, np.float32(params.start_heading))
 
 
@@ -49,9 +56,8 @@ def test_spread_out_of_range_is_refused():
         make_env_params(start_heading_spread_deg=200.0)
 
 
-def _fly(params, actions: jax.Array):
-    """Observations (T, 12) and rewards (T,) for a fixed action sequence."""
-
+@jax.jit
+def _fly_jit(params, actions: jax.Array):
     def body(state, action):
         obs, state, reward, *_ = ENV.step_env(jax.random.PRNGKey(0), state, action,
                                               params)
@@ -59,6 +65,17 @@ def _fly(params, actions: jax.Array):
 
     _, state = ENV.reset(jax.random.PRNGKey(0), params)
     return jax.lax.scan(body, state, actions)[1]
+
+
+def _fly(params, actions: jax.Array):
+    """Observations (T, 12) and rewards (T,) for a fixed action sequence.
+
+    One compiled rollout for every call: the params' leaves are passed as float32
+    arrays, so that new start values (Python or NumPy floats) do not retrace.
+    """
+    params.validate()
+    leaves = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), params)
+    return _fly_jit(leaves, actions)
 
 
 @pytest.mark.parametrize("phi_deg", [45.0, 135.0, 180.0])
