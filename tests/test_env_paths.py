@@ -159,37 +159,39 @@ def test_zero_one_and_boolean_masks_are_accepted():
 N_FLY = 8
 
 
-def test_masking_changes_only_the_observation():
+def test_masking_changes_only_the_observation(step):
     """Three masks (all live, two cues live, none live) with different fixed
     values, the same 8 actions: bitwise the same states and rewards; each
-    observation shows the live cue where the mask is 1, the fixed value where 0."""
+    observation shows the live cue where the mask is 1, the fixed value where 0.
+    (The module's jitted step, so nothing new is compiled.)"""
     masks = [np.ones(12), glider_jax.cue_mask_from_names(["tau", "V_w"]),
              np.zeros(12)]
     fixed = [np.zeros(12), np.arange(12.0) - 3.0, np.full(12, 7.5)]
-    params = _stack([EnvParams(cue_mask=m, cue_fixed=f)
-                     for m, f in zip(masks, fixed, strict=True)])
-    t = jnp.arange(N_FLY, dtype=jnp.float32)
-    actions = jnp.stack([0.5 * jnp.sin(0.7 * t), 0.9 * jnp.cos(0.4 * t)], axis=1)
-
-    def fly(p):
-        def body(state, action):
-            obs, state, reward, *_ = ENV.step_env(KEY, state, action, p)
-            return state, (obs, reward, state)
-
-        obs0, state = ENV.reset(KEY, p)
-        return obs0, jax.lax.scan(body, state, actions)[1]
-
-    obs0, (obs, rewards, states) = jax.jit(jax.vmap(fly))(params)
-    for leaf in jax.tree.leaves((rewards, states)):
-        leaf = np.asarray(leaf)
-        np.testing.assert_array_equal(leaf[1], leaf[0])
-        np.testing.assert_array_equal(leaf[2], leaf[0])
-    live = np.concatenate([np.asarray(obs0)[0][None], np.asarray(obs)[0]])
+    t = np.arange(N_FLY)
+    actions = np.stack([0.5 * np.sin(0.7 * t), 0.9 * np.cos(0.4 * t)], axis=1)
+    flights = []
+    for m, f in zip(masks, fixed, strict=True):
+        params = EnvParams(cue_mask=m, cue_fixed=f)
+        obs, state = ENV.reset(KEY, params)
+        seen, rewards, states = [np.asarray(obs)], [], []
+        for a in actions:
+            obs, state, reward, terminated, truncated, _ = step(
+                KEY, state, jnp.asarray(a, jnp.float32), params)
+            assert not bool(terminated | truncated)
+            seen.append(np.asarray(obs))
+            rewards.append(float(reward))
+            states.append(jax.tree.map(np.asarray, state))
+        flights.append((np.stack(seen), np.array(rewards), states))
+    live, rewards0, states0 = flights[0]
     for i in (1, 2):
-        got = np.concatenate([np.asarray(obs0)[i][None], np.asarray(obs)[i]])
+        got, rewards, states = flights[i]
+        np.testing.assert_array_equal(rewards, rewards0)
+        for a, b in zip(jax.tree.leaves(states), jax.tree.leaves(states0),
+                        strict=True):
+            np.testing.assert_array_equal(a, b)
         on = masks[i] == 1
         np.testing.assert_array_equal(got[:, on], live[:, on])
         np.testing.assert_array_equal(got[:, ~on],
-                                      np.broadcast_to(fixed[i][~on],
+                                      np.broadcast_to(np.float32(fixed[i][~on]),
                                                       got[:, ~on].shape))
-    assert np.ptp(np.asarray(rewards)[0]) > 0.1  # the flight is not trivial
+    assert np.ptp(rewards0) > 0.1  # the flight is not trivial
