@@ -2,7 +2,7 @@
 
 float64 is switched on only inside a test (``x64``) or a module (``x64_module``)
 and restored afterwards, so it never leaks into other modules. ``ref`` gives
-reference formulas written here from AIRFRAME.md and the paper, independently of
+reference formulas written here from docs/airframe.md and the paper, independently of
 glider_jax, for tests that must not take their expected values from the code
 under test. ``tiny_run`` is the tiny preset of the study run end to end once per
 session, shared by the sweeps tests (read only).
@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-#: Standard gravity (AIRFRAME.md), m/s^2.
+#: Standard gravity (3rd CGPM, 1901), m/s^2.
 G = 9.80665
 DEG = math.pi / 180.0
 
@@ -66,7 +66,7 @@ def gaussian_updraft(x, y, w0=8.0, xc=0.0, yc=0.0, spread=2500.0):
 
 
 def inertia_tensor(ixx, iyy, izz, ixz):
-    """Body inertia tensor with the product Ixz = int(x z dm) (AIRFRAME.md)."""
+    """Body inertia tensor with the product Ixz = int(x z dm) (docs/airframe.md)."""
     return np.array([[ixx, 0.0, -ixz], [0.0, iyy, 0.0], [-ixz, 0.0, izz]])
 
 

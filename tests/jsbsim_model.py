@@ -2,7 +2,7 @@
 
 ``write_aircraft`` turns an ``Airframe`` into a JSBSim 1.3 aircraft file (ft, slug,
 lbf inside; the conversions are done here, exactly, rather than by JSBSim's unit
-tables). The aerodynamics follow AIRFRAME.md term by term: body-axis forces
+tables). The aerodynamics follow docs/airframe.md term by term: body-axis forces
 (JSBSim's X, Y, Z axes: x forward, y right, z down) X = qS(-CD cos a + CL sin a),
 Y = qS CY, Z = qS(-CD sin a - CL cos a), moments qS b Cl, qS c Cm, qS b Cn about
 the CG (aerodynamic reference point = CG), p_hat = p b/2V, q_hat = q c/2V,

@@ -8,7 +8,7 @@
   and rewards whatever the mask and the fixed values.
 
 Expected values are the reset state (EnvParams' start, paper section 2.3.4) and
-the masking rule of STUDY.md (a masked cue shows its fixed value), not outputs of
+the masking rule of docs/study.md (a masked cue shows its fixed value), not outputs of
 the code under test.
 """
 

@@ -9,7 +9,7 @@
   the result at the initialisation.
 - run_optimum refuses to overwrite optimum.csv.
 - slow: the result is never worse than an initialisation it is given (100 s
-  episodes); from the updraft centre it reaches 95 % of AIRFRAME.md's
+  episodes); from the updraft centre it reaches 95 % of docs/airframe.md's
   steady-circling estimate (7.2 kJ/kg -> 6840 J/kg); run_optimum writes its files.
 """
 
@@ -175,7 +175,7 @@ def test_run_optimum_writes_rows_and_trajectories(tmp_path):
 
 @pytest.mark.slow
 def test_centre_reaches_95_percent_of_the_circling_estimate():
-    """AIRFRAME.md: about 7.2 kJ/kg from the centre; 95 % of it is 6840 J/kg."""
+    """docs/airframe.md: about 7.2 kJ/kg from the centre; 95 % of it is 6840 J/kg."""
     params = make_env_params(start_x=0.0, start_y=0.0)
     res = op.optimise_episode(params, KEY, restarts=16, keep=4)
     assert float(res.R) >= 6840.0

@@ -1,4 +1,4 @@
-"""The classical thermalling pilot (STUDY.md B3): variometer, EKF, flights."""
+"""The classical thermalling pilot (docs/study.md, B3): variometer, EKF, flights."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from pilots.thermalling import (
     polar_sink,
 )
 
-#: STUDY.md's eight evaluation starts (m north, m east), heading +x.
+#: The eight evaluation starts (paper Fig. 6) (m north, m east), heading +x.
 STARTS = ((-50.0, -50.0), (0.0, -70.7), (50.0, -50.0), (70.7, 0.0),
           (50.0, 50.0), (0.0, 70.7), (-50.0, 50.0), (-70.7, 0.0))
 #: Floor on R per start, J/kg; straight gliding from the starts gives about -600

@@ -1,6 +1,6 @@
-"""Trim, polar and modes against AIRFRAME.md's independently computed figures.
+"""Trim, polar and modes against docs/airframe.md's independently computed figures.
 
-The expected numbers are AIRFRAME.md's "Reference figures" (a numpy 6-DOF and
+The expected numbers are docs/airframe.md's "Reference figures" (a numpy 6-DOF and
 JSBSim 1.3.3 flying the same coefficients); nothing here is produced by glider_jax.
 """
 
@@ -26,14 +26,14 @@ trim = jax.jit(glider_jax.trim_glide)
 
 DEG = math.pi / 180.0
 
-#: AIRFRAME.md, wings-level trim at 10 m/s.
+#: docs/airframe.md, wings-level trim at 10 m/s.
 TRIM_10 = {"alpha_deg": 7.64, "de_deg": -10.52, "theta_deg": 5.53,
            "gamma_deg": -2.108, "sink": 0.368, "l_over_d": 27.2}
-#: AIRFRAME.md, polar sink (m/s) against airspeed (m/s).
+#: docs/airframe.md, polar sink (m/s) against airspeed (m/s).
 POLAR_SINK = {8.0: 0.282, 12.0: 0.522, 15.0: 0.898, 20.0: 1.991, 30.0: 6.548}
-#: AIRFRAME.md, best glide.
+#: docs/airframe.md, best L/D.
 BEST_LD, BEST_LD_SPEED, BEST_LD_SINK = 28.6, 8.52, 0.298
-#: AIRFRAME.md, modes at 10 m/s (1/s).
+#: docs/airframe.md, modes at 10 m/s (1/s).
 MODES = {
     "short period": complex(-5.13, 4.05),
     "phugoid": complex(-0.0070, 0.920),
@@ -77,7 +77,7 @@ def test_trim_at_10_mps_matches_airframe_md():
 
 
 def test_polar_sink_rates():
-    """Sink at 8/12/15/20/30 m/s within 1 % of AIRFRAME.md."""
+    """Sink at 8/12/15/20/30 m/s within 1 % of docs/airframe.md."""
     speeds = np.array(list(POLAR_SINK))
     state, surfaces = trim(jnp.asarray(speeds))
     sink = glide_figures(state, surfaces)["sink"]
@@ -157,7 +157,7 @@ def linearised_open_loop(airspeed: float) -> np.ndarray:
 
 
 def test_modes_at_10_mps():
-    """Eigenvalues of the linearised open-loop dynamics vs AIRFRAME.md's modes."""
+    """Eigenvalues of the linearised open-loop dynamics vs docs/airframe.md's modes."""
     a = linearised_open_loop(10.0)
     # In still air with constant density the position feeds back nowhere.
     assert np.max(np.abs(a[:, 0:3])) == 0.0
@@ -167,7 +167,7 @@ def test_modes_at_10_mps():
     for name, expected in MODES.items():
         i = int(np.argmin([abs(z - expected) for z in remaining]))
         got = remaining.pop(i)
-        print(f"{name}: {got:.5f} (AIRFRAME.md {expected})")
+        print(f"{name}: {got:.5f} (reference {expected})")
         assert abs(got.real - expected.real) <= (
             MODE_RTOL * abs(expected.real) + MODE_ATOL), name
         assert abs(abs(got.imag) - expected.imag) <= (

@@ -1,7 +1,7 @@
 """The updraft (paper eq. 5) and the 12 cues (section 2.4, Table 4).
 
-Expected values come from eq. 5 and the cue definitions of STUDY.md, evaluated
-here with an own rotation matrix, never from glider_jax's cue code.
+Expected values come from eq. 5 and the cue definitions of docs/conventions.md,
+evaluated here with an own rotation matrix, never from glider_jax's cue code.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def _state(pos, euler, vel_body=(10.0, 0.4, 0.6), rates=(0.1, -0.05, 0.2)):
 
 
 def expected_cues(state: FlightState, ref) -> np.ndarray:
-    """The 12 cues (SI) from STUDY.md's definitions, computed independently."""
+    """The 12 cues (SI) from their definitions (docs/conventions.md), independently."""
     pos, vel, euler = (np.asarray(a) for a in (state.pos_ned, state.vel_body,
                                                 state.euler))
     c_nb = ref.dcm(euler)
@@ -205,7 +205,7 @@ def test_masked_observation_shows_the_fixed_values():
 
 
 def test_start_state_flies_the_start_airspeed_in_the_updraft():
-    """STUDY.md: the start's airspeed is 8 m/s (air-relative) at (-50, -50)."""
+    """Paper 2.3.4: the start's airspeed is 8 m/s (air-relative) at (-50, -50)."""
     env, params = SoaringEnv(), EnvParams()
     _, state = env.reset(jax.random.PRNGKey(0), params)
     cues = np.asarray(env.cues(params, state))
