@@ -3,13 +3,12 @@ optimum/optimum.csv), independently of sweeps.analysis (aggregate, report).
 
 The reduction rules are the study's (docs/study.md): S0's reference agent is the
 seed with the highest validation R (ties: the lowest index); S1 (one cue held)
-averages R over
-the five fixed values, S2 and S3 (cues live, the rest held) take the best of
-them; Table 5 is the mean and the max over the flown starts; S4's best seed per
-(combination, training start) is again the one with the highest validation R;
-R / optimum divides by B2's R at the same start. They are written here with
-plain loops over the CSV rows and compared with results.json's summary and with
-the numbers printed in report.md.
+averages R over the five fixed values, S2 and S3 (cues live, the rest held)
+take the best of them; Table 5 is the mean and the max over the flown starts;
+S4's best seed per (combination, training start) is again the one with the
+highest validation R; R / optimum divides by B2's R at the same start. They are
+written here with plain loops over the CSV rows and compared with results.json's
+summary and with the numbers printed in report.md.
 """
 
 from __future__ import annotations
