@@ -104,8 +104,8 @@ def test_reset_refuses_before_compiling(case):
 @pytest.mark.parametrize(
     ("kwargs", "expected"),
     [
-        ({"pitch_limit_deg": 10.5}, ["EnvParams.pitch_limit", _g(10.5 * DEG)]),
-        ({"roll_limit_deg": 61.0}, ["EnvParams.roll_limit", _g(61.0 * DEG)]),
+        ({"pitch_limit_deg": 10.5}, ["EnvParams.pitch_limit_deg = 10.5", "(0, 10]"]),
+        ({"roll_limit_deg": 61.0}, ["EnvParams.roll_limit_deg = 61", "(0, 60]"]),
         ({"airframe": Airframe(mass=0.0)}, ["Airframe.mass"]),
         ({"cue_mask": np.ones(5)}, ["EnvParams.cue_mask", "(5,)"]),
         ({"physics_step_s": 0.03}, ["EnvParams.physics_step_s", "0.03"]),
