@@ -135,7 +135,9 @@ class StudySpec:
 
     @classmethod
     def from_dict(cls, d: dict) -> StudySpec:
-        """Inverse of to_dict (JSON lists back to tuples)."""
+        """Inverse of to_dict (JSON lists back to tuples); ValueError naming the
+        field when one is missing, unknown or of the wrong kind."""
+        _check_fields(d)
         tuples = {"hidden": tuple(d["hidden"]),
                   "s4_combos": tuple(tuple(c) for c in d["s4_combos"]),
                   "s4_train_starts": tuple(tuple(s) for s in d["s4_train_starts"]),
@@ -163,6 +165,49 @@ PRESETS: dict[str, StudySpec] = {
                       optimum_restarts=1, optimum_iterations=2,
                       optimum_fine_iterations=1, train_heading_spread_deg=180.0),
 }
+
+
+#: Fields a saved spec may lack (added after the first runs; default used).
+_OPTIONAL_FIELDS = ("eval_starts",)
+
+
+def _check_fields(d: dict) -> None:
+    """Every field of StudySpec present (but _OPTIONAL_FIELDS), none unknown, each
+    of a JSON kind some preset has for it (lists for tuples, numbers, null)."""
+    names = [f.name for f in dataclasses.fields(StudySpec)]
+    for name in names:
+        if name not in d and name not in _OPTIONAL_FIELDS:
+            raise ValueError(f"spec field {name!r} is missing; allowed: the fields "
+                             "StudySpec.to_dict() writes")
+    unknown = [k for k in d if k not in names]
+    if unknown:
+        raise ValueError(f"spec field {unknown[0]!r} is unknown; allowed: "
+                         f"{', '.join(names)}")
+    for name in names:
+        if name not in d:
+            continue
+        kinds = {_kind(getattr(p, name)) for p in PRESETS.values()}
+        if _kind(d[name]) not in kinds and not (
+                kinds == {"a number"} and _kind(d[name]) == "an integer"):
+            raise ValueError(f"spec field {name!r} = {d[name]!r} is "
+                             f"{_kind(d[name])}; allowed: {' or '.join(sorted(kinds))}")
+
+
+def _kind(value) -> str:
+    """The JSON kind of a spec value, in words (tuples and lists alike)."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int):
+        return "an integer"
+    if isinstance(value, float):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list | tuple):
+        return "a list"
+    return type(value).__name__
 
 
 def preset(name: str) -> StudySpec:

@@ -14,10 +14,35 @@ import argparse
 import sys
 from pathlib import Path
 
+from sweeps.storage.rundir import UsageError
+
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, exit 2
-        raise SystemExit(f"glider-sweep: error: {message}")
+    def error(self, message: str):  # one line; main() prints it and returns 2
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def _count(text: str) -> int:
+    """An integer >= 1 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid; allowed: an integer "
+                                         ">= 1")
+    return value
+
+
+def _number(text: str) -> float:
+    """A finite number (argparse type; ranges are checked where it is used)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid; allowed: a number")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--preset", default=None,
                        help="quick (minutes), paper (default, the paper's scale); "
                             "with --resume, the run's own preset")
-    paper.add_argument("--train-heading-spread-deg", type=float, default=None,
+    paper.add_argument("--train-heading-spread-deg", type=_number, default=None,
                        help="training starts head within +-this of +x (0 to 180; "
                             "0 = the paper's fixed heading); default: the preset's")
     where = paper.add_mutually_exclusive_group()
@@ -48,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", type=Path, required=True, help="CSV to write (new)")
     opt = sub.add_parser("optimum", help="B2: the optimum per evaluation start")
     opt.add_argument("--out", type=Path, required=True, help="folder for optimum.csv")
-    opt.add_argument("--restarts", type=int, default=64)
+    opt.add_argument("--restarts", type=_count, default=64)
     return parser
 
 
@@ -56,8 +81,11 @@ def main(argv: list[str] | None = None) -> int:
     from sweeps.distributed import use_all_cpu_cores
 
     use_all_cpu_cores()
-    args = build_parser().parse_args(argv)
-    from sweeps.storage.rundir import UsageError
+    try:
+        args = build_parser().parse_args(argv)
+    except UsageError as err:
+        print(f"glider-sweep: error: {err}", file=sys.stderr)
+        return 2
 
     try:
         if args.distributed:

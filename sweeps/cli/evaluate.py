@@ -74,6 +74,9 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     cues = parse_cues(args.cues)
     if args.out.exists():
         raise UsageError(f"output {args.out} already exists; choose a new --out")
+    if not args.out.parent.is_dir():
+        raise UsageError(f"--out {args.out}: folder {args.out.parent} does not "
+                         "exist; allowed: a new file in an existing folder")
     policy, table, spec = load_policies(_folder(args.checkpoint), td3_config)
     batch = RolloutBatch()
     for a, agent in enumerate(table):

@@ -11,6 +11,9 @@ def cmd_optimum(args: argparse.Namespace) -> None:
     """Write optimum.csv (B2) for the eight evaluation starts into --out."""
     if args.restarts < 1:
         raise UsageError(f"--restarts = {args.restarts} is invalid; allowed: >= 1")
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out {args.out} is not a folder; allowed: a new or an "
+                         "existing folder without optimum.csv")
     if (args.out / "optimum.csv").exists():
         raise UsageError(f"{args.out / 'optimum.csv'} already exists; choose a new "
                          "--out")

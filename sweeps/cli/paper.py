@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from sweeps.spec import StudySpec, preset
-from sweeps.storage.rundir import RunDir, UsageError
+from sweeps.storage.rundir import MANIFEST, RunDir, UsageError
 from sweeps.study import run_paper
 
 
@@ -20,18 +20,24 @@ def _default_out(preset: str) -> Path:
 def _spec(args: argparse.Namespace) -> StudySpec:
     """The preset named, or the resumed run's own spec, with the overrides given."""
     name = args.preset
-    if args.resume is not None and name is None:
-        name = RunDir.preset_of(args.resume)
+    own = RunDir.spec_of(args.resume) if args.resume is not None else None
+    if own is not None and name is None:
+        name = own.get("preset")
     try:
         spec = preset(name or "paper")
-        own = RunDir.spec_of(args.resume) if args.resume is not None else None
-        if own is not None and own.get("preset") == spec.preset:
-            spec = StudySpec.from_dict(own)  # the run's own spec, overrides included
-        if args.train_heading_spread_deg is not None:
+    except ValueError as err:
+        raise UsageError(f"--preset: {err}") from err
+    if own is not None and own.get("preset") == spec.preset:
+        try:  # the run's own spec, overrides included
+            spec = StudySpec.from_dict(own)
+        except ValueError as err:
+            raise UsageError(f"{args.resume / MANIFEST}: {err}") from err
+    if args.train_heading_spread_deg is not None:
+        try:
             spec = dataclasses.replace(
                 spec, train_heading_spread_deg=args.train_heading_spread_deg)
-    except (ValueError, TypeError, KeyError) as err:
-        raise UsageError(str(err)) from err
+        except ValueError as err:
+            raise UsageError(f"--train-heading-spread-deg: {err}") from err
     return spec
 
 

@@ -19,7 +19,7 @@ from agents.checkpoint import abstract_state
 from glider_jax import SoaringEnv
 from sweeps.spec import AgentSpec, StudySpec
 from sweeps.storage.atomic import atomic_path, atomic_write_text
-from sweeps.storage.rundir import UsageError
+from sweeps.storage.rundir import UsageError, read_json
 
 META = "agents.json"
 
@@ -49,13 +49,26 @@ def read_selection(path: Path) -> dict | None:
 
 def _read_meta(path: Path) -> tuple[dict, StudySpec, list[AgentSpec]]:
     meta_file = path / META
+    allowed = "allowed: a run folder or its 'agents' folder"
+    if not path.exists():
+        raise UsageError(f"{path} does not exist; {allowed}")
     if not (path / "policy").is_dir() or not meta_file.is_file():
         raise UsageError(f"{path} holds no complete saved agents (need policy/ and "
-                         f"{META}); allowed: a run's 'agents' folder")
-    meta = json.loads(meta_file.read_text())
-    table = [AgentSpec(a["group"], tuple(a["cues"]), tuple(a["train_start"]),
-                       a["seed"]) for a in meta["agents"]]
-    return meta, StudySpec.from_dict(meta["spec"]), table
+                         f"{META}); {allowed}")
+    meta = read_json(meta_file, f"the {META} save_policies wrote")
+    missing = [f for f in ("spec", "config", "agents") if f not in meta]
+    try:
+        if missing:
+            raise KeyError(missing[0])
+        table = [AgentSpec(a["group"], tuple(a["cues"]), tuple(a["train_start"]),
+                           a["seed"]) for a in meta["agents"]]
+        spec = StudySpec.from_dict(meta["spec"])
+    except KeyError as err:
+        raise UsageError(f"{meta_file}: field {err.args[0]!r} is missing; allowed: "
+                         f"the {META} save_policies wrote") from err
+    except (TypeError, ValueError, AttributeError) as err:
+        raise UsageError(f"{meta_file}: {err}") from err
+    return meta, spec, table
 
 
 def load_policies(path: Path, config_of: Callable[[StudySpec], agents.TD3Config]

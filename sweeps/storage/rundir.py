@@ -24,6 +24,28 @@ class UsageError(ValueError):
     """A bad command line or a run folder that cannot be used (exit status 2)."""
 
 
+#: The manifest's fields a resumed run reads, and their JSON types.
+MANIFEST_FIELDS: dict[str, type] = {"command": str, "spec": dict, "stages_done": list,
+                                    "stage_seconds": dict}
+
+
+def read_json(file: Path, allowed: str) -> Any:
+    """A JSON file's content; UsageError naming the file, where it breaks and
+    ``allowed`` when it cannot be read or is not JSON (a JSON object expected)."""
+    try:
+        obj = json.loads(file.read_text())
+    except (OSError, UnicodeDecodeError) as err:
+        raise UsageError(f"{file} cannot be read ({err}); allowed: {allowed}"
+                         ) from err
+    except json.JSONDecodeError as err:
+        raise UsageError(f"{file} is not valid JSON ({err.msg} at line {err.lineno}"
+                         f" column {err.colno}); allowed: {allowed}") from err
+    if not isinstance(obj, dict):
+        raise UsageError(f"{file} holds a JSON {type(obj).__name__}, not an object; "
+                         f"allowed: {allowed}")
+    return obj
+
+
 def git_revision() -> str:
     """The git commit of the source tree, or 'unknown'."""
     here = Path(__file__).resolve().parent
@@ -70,11 +92,21 @@ class RunDir:
 
     @staticmethod
     def _read(path: Path) -> dict[str, Any]:
+        """The manifest of ``path``; UsageError (one line) when the folder is
+        missing, or the manifest unreadable, not JSON or lacking a field."""
         file = path / MANIFEST
+        allowed = "allowed: a folder made by an earlier glider-sweep paper run"
+        if not path.exists():
+            raise UsageError(f"run folder {path} does not exist; {allowed}")
         if not file.is_file():
-            raise UsageError(f"{path} is not a run folder (no {MANIFEST}); "
-                             "allowed: a folder made by an earlier run")
-        return json.loads(file.read_text())
+            raise UsageError(f"{path} is not a run folder (no {MANIFEST}); {allowed}")
+        manifest = read_json(file, f"the {MANIFEST} an earlier run wrote")
+        for field, kind in MANIFEST_FIELDS.items():
+            if not isinstance(manifest.get(field), kind):
+                got = (f"= {manifest[field]!r}" if field in manifest else "is missing")
+                raise UsageError(f"{file}: field {field!r} {got}; allowed: a "
+                                 f"{kind.__name__}, as an earlier run wrote it")
+        return manifest
 
     @classmethod
     def preset_of(cls, path: Path) -> str | None:
