@@ -1,6 +1,6 @@
 """glider-sweep: the study's command line.
 
-  glider-sweep paper [--preset quick|paper|tiny] [--out DIR | --resume RUN_DIR]
+  glider-sweep paper [--preset paper|quick|tiny] [--out DIR | --resume RUN_DIR]
   glider-sweep evaluate CHECKPOINT_DIR [--starts ...] [--updraft ...] --out CSV
   glider-sweep optimum --out DIR [--restarts N]
 
@@ -17,7 +17,22 @@ from pathlib import Path
 from sweeps.storage.rundir import UsageError
 
 
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows '(default: X)' after an option's help unless the help says it, or
+    the default is None or False (then the help text says what happens)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _Help)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one line; main() prints it and returns 2
         raise UsageError(f"{message} (see '{self.prog} --help')")
 
@@ -45,35 +60,96 @@ def _number(text: str) -> float:
     return value
 
 
+def _preset_choices() -> str:
+    from sweeps.spec import PRESETS
+
+    return "{" + ",".join(PRESETS) + "}"
+
+
+def _preset_help() -> str:
+    from sweeps.spec import PRESETS
+
+    sizes = "; ".join(f"{name}: {len(s.agents())} agents x {s.total_steps} steps"
+                      for name, s in PRESETS.items())
+    return (f"one of {', '.join(PRESETS)} ({sizes}) (default: paper; with --resume,"
+            " the run's own preset)")
+
+
+def _spread_defaults() -> str:
+    from sweeps.spec import PRESETS
+
+    return ", ".join(f"{name} {s.train_heading_spread_deg:g}"
+                     for name, s in PRESETS.items())
+
+
+def _updraft_default() -> str:
+    from glider_jax import GaussianUpdraft
+
+    u = GaussianUpdraft()
+    return f"w0={u.w0:g},x_c={u.x_c:g},y_c={u.y_c:g},spread={u.spread:g}"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="glider-sweep", description=__doc__.split("\n\n")[0])
+    parser = _Parser(prog="glider-sweep", description=__doc__.split("\n\n")[0],
+                     epilog=__doc__.split("\n\n")[-1])
     parser.add_argument("--distributed", action="store_true",
                         help="call jax.distributed.initialize() (multi-host runs)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    paper = sub.add_parser("paper", help="the paper's study S0-S4")
-    paper.add_argument("--preset", default=None,
-                       help="quick (minutes), paper (default, the paper's scale); "
-                            "with --resume, the run's own preset")
+    paper = sub.add_parser(
+        "paper", help="the paper's study S0-S4",
+        description="Train and evaluate the paper's cue study S0-S4 with the "
+                    "yardsticks B2 (optimum) and B3 (classical pilot), then write "
+                    "results.csv, results.json, figures/ (and, but for the tiny "
+                    "preset, a 3-D animation of the all-cue agent) and report.md "
+                    "into a new run folder (--out) or continue an interrupted one "
+                    "(--resume). The protocol: docs/study.md.")
+    paper.add_argument("--preset", default=None, help=_preset_help(),
+                       metavar=_preset_choices())
     paper.add_argument("--train-heading-spread-deg", type=_number, default=None,
-                       help="training starts head within +-this of +x (0 to 180; "
-                            "0 = the paper's fixed heading); default: the preset's")
+                       metavar="DEG",
+                       help="training starts head within +-this of +x, in degrees "
+                            "(0 to 180; 0 = the paper's fixed heading) (default: "
+                            f"the preset's: {_spread_defaults()})")
     where = paper.add_mutually_exclusive_group()
-    where.add_argument("--out", type=Path, help="new run folder (must not exist)")
-    where.add_argument("--resume", type=Path, help="continue this run folder")
-    ev = sub.add_parser("evaluate", help="batch-evaluate saved agents")
-    ev.add_argument("checkpoint", type=Path, help="a run folder or its agents/")
+    where.add_argument("--out", type=Path, metavar="DIR",
+                       help="new run folder, must not exist (default: "
+                            "runs/paper-PRESET-YYYYmmdd-HHMMSS)")
+    where.add_argument("--resume", type=Path, metavar="RUN_DIR",
+                       help="continue this run folder (default: none, start a new "
+                            "run)")
+    ev = sub.add_parser(
+        "evaluate", help="batch-evaluate saved agents",
+        description="Fly every saved agent of a run from the chosen starts in the "
+                    "chosen Gaussian updraft with the chosen cues; write one CSV "
+                    "row per flight (the columns of results.csv).")
+    ev.add_argument("checkpoint", type=Path, metavar="CHECKPOINT_DIR",
+                    help="a run folder or its agents/")
     ev.add_argument("--starts", default="eight",
-                    help="'eight' (STUDY.md) or 'x,y;x,y;...' in m (north, east); "
-                         "write --starts=-50,-50;... when the first is negative")
-    ev.add_argument("--updraft", default="w0=8,x_c=0,y_c=0,spread=2500",
-                    help="Gaussian updraft as 'w0=..,x_c=..,y_c=..,spread=..'")
+                    help="'eight' (the paper's evaluation starts, Fig. 6; "
+                         "docs/study.md, Starts) or 'x,y;x,y;...' in m (north, "
+                         "east); write --starts=-50,-50;... when the first is "
+                         "negative")
+    ev.add_argument("--updraft", default=_updraft_default(),
+                    help="Gaussian updraft V_w = w0 exp(-((x-x_c)^2 + (y-y_c)^2) / "
+                         "spread) (paper eq. 5) as 'w0=..,x_c=..,y_c=..,spread=..': "
+                         "w0 in m/s (up), x_c and y_c in m (north, east), spread in "
+                         "m^2; fields left out keep the paper's values")
     ev.add_argument("--cues", default="own",
                     help="'own' (each agent's training cues) or names joined by '+'"
                          " (the others show 0), e.g. 'tau+V_w'")
-    ev.add_argument("--out", type=Path, required=True, help="CSV to write (new)")
-    opt = sub.add_parser("optimum", help="B2: the optimum per evaluation start")
-    opt.add_argument("--out", type=Path, required=True, help="folder for optimum.csv")
-    opt.add_argument("--restarts", type=_count, default=64)
+    ev.add_argument("--out", type=Path, required=True, metavar="CSV",
+                    help="CSV to write (new)")
+    opt = sub.add_parser(
+        "optimum", help="B2: the optimum per evaluation start",
+        description="B2: for each of the paper's eight evaluation starts, the 100 "
+                    "open-loop setpoints that maximise R, found by gradient ascent "
+                    "through the simulator (docs/study.md, B2); writes optimum.csv "
+                    "and optimum_trajectories.npz into --out.")
+    opt.add_argument("--out", type=Path, required=True, metavar="DIR",
+                     help="folder for optimum.csv")
+    opt.add_argument("--restarts", type=_count, default=64, metavar="N",
+                     help="random restarts of the search per start (an integer >= "
+                          "1; more restarts give a tighter bound)")
     return parser
 
 
