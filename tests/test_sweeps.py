@@ -193,3 +193,22 @@ def test_rollouts_compile_once_across_stages(tiny_run):
             batch.add(a % len(table), eval_params(EVAL_STARTS[a % 8], ()))
         fly(policy, batch, jax.random.PRNGKey(n))
     assert batched_rollouts(SoaringEnv(), 100, True)._cache_size() == 1
+
+
+def test_every_figure_is_written_and_strips_put_the_baseline_first(tiny_run):
+    """Figs. 8-13: 'all live' first, then by mean R (highest first), 'none' last;
+    the order read from the function that draws them."""
+    from sweeps.analysis.figures import BASELINE, NONE, category_order, strip_tables
+
+    made = {p.name for p in (tiny_run / "figures").glob("*.png")}
+    assert made == {f"{name}.png" for name in FIGURES}
+    summary = json.loads((tiny_run / "results.json").read_text())["summary"]
+    tables = strip_tables(summary)
+    assert NONE in tables["fig10_single_cue.png"][0]
+    for name, (table, title, _, caption) in tables.items():
+        order = category_order(table)
+        assert sorted(order) == sorted(table) and order[0] == BASELINE, name
+        assert NONE not in order or order[-1] == NONE
+        means = [np.nanmean(table[k]) for k in order if k not in (BASELINE, NONE)]
+        assert means == sorted(means, reverse=True), name
+        assert title.startswith("Fig.") and "dot: one evaluation start" in caption
