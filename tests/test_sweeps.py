@@ -212,3 +212,43 @@ def test_every_figure_is_written_and_strips_put_the_baseline_first(tiny_run):
         means = [np.nanmean(table[k]) for k in order if k not in (BASELINE, NONE)]
         assert means == sorted(means, reverse=True), name
         assert title.startswith("Fig.") and "dot: one evaluation start" in caption
+
+
+def _md_table(report: str, heading: str) -> list[list[str]]:
+    """The cells of the first table after the line starting with ``heading``."""
+    lines = report.splitlines()
+    i = next(i for i, line in enumerate(lines) if line.startswith(heading))
+    rows = []
+    for line in lines[i + 1:]:
+        if line.startswith("|"):
+            rows.append([c.strip() for c in line.strip("|").split("|")])
+        elif rows:
+            break
+    return rows[2:]  # without the header and the alignment row
+
+
+def test_report_times_and_s1_s2_tables_match_the_summaries(tiny_run):
+    import re
+
+    from sweeps.analysis.report import seconds
+
+    report = (tiny_run / "report.md").read_text()
+    assert not re.search(r"\d\.\d{3,}", report)  # no 15-digit floats
+    times = json.loads((tiny_run / "manifest.json").read_text())["stage_seconds"]
+    for stage in ("train", "evaluate", "optimum", "figures"):
+        assert f"| {stage} | {seconds(times[stage])} |" in report
+    summary = json.loads((tiny_run / "results.json").read_text())["summary"]
+    for heading, key, baseline, ascending in [
+            ("## Fig. 8: one cue missing (S1)", "s1_missing", "all live", True),
+            ("## Fig. 10: one cue live (S2)", "s2_single", "none", False)]:
+        rows = _md_table(report, heading)
+        assert rows[0][1] == f"{baseline} (baseline)"
+        ours = {r[1].replace(" (baseline)", ""): r for r in rows}
+        assert set(ours) == set(summary[key])
+        for cue, r in summary[key].items():
+            r = np.asarray(r, float)
+            assert ours[cue][2:4] == [f"{np.nanmean(r):.0f}", f"{np.nanmax(r):.0f}"]
+        ranked = [float(r[2]) for r in rows[1:]]
+        assert ranked == sorted(ranked, reverse=not ascending)
+    n_rows = len(read_csv(tiny_run / "results.csv"))
+    assert f"`results.csv`: every rollout, one row per flight ({n_rows} rows)" in report

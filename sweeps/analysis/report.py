@@ -37,6 +37,80 @@ def _s4_by_combo(summary: dict) -> dict[str, float]:
     return {k: float(np.nanmean(v)) for k, v in by.items()}
 
 
+#: The order stage times are listed in (others follow, by name).
+STAGE_ORDER = ("train", "train_first_chunk_incl_compile", "evaluate", "optimum",
+               "figures", "animation", "report")
+
+
+def seconds(s: float) -> str:
+    """A duration for people: '7.5 s', '191 s', '1136 s (18.9 min)'."""
+    if s < 10:
+        return f"{s:.1f} s"
+    if s < 120:
+        return f"{s:.0f} s"
+    return f"{s:.0f} s ({s / 60:.1f} min)"
+
+
+def _stage_times(times: dict) -> list[str]:
+    names = [n for n in STAGE_ORDER if n in times] + sorted(set(times) -
+                                                           set(STAGE_ORDER))
+    lines = ["| stage | wall time |", "|---|---:|"]
+    for n in names:
+        what = ("train, its first chunk (incl. compile)"
+                if n == "train_first_chunk_incl_compile" else n)
+        lines.append(f"| {what} | {seconds(times[n])} |")
+    return lines
+
+
+def _mean_max(r) -> tuple[float, float]:
+    r = np.asarray(r, float)
+    return float(np.nanmean(r)), float(np.nanmax(r))
+
+
+def _ranked_table(table: dict, baseline: str, head: str, paper_order, ascending
+                  ) -> list[str]:
+    """The cue settings of ``table`` ranked by their mean R over the starts
+    (lowest first if ``ascending``), the ``baseline`` row first, with the paper's
+    order beside."""
+    lines = [f"| rank | {head} | mean R (J/kg) | max R (J/kg) | paper's order |",
+             "|---:|---|---:|---:|---|"]
+    if baseline in table:
+        mean, top = _mean_max(table[baseline])
+        lines.append(f"| - | {baseline} (baseline) | {mean:.0f} | {top:.0f} | |")
+    rest = {k: v for k, v in table.items() if k != baseline}
+    for i, k in enumerate(_ranking(rest, reverse=not ascending)):
+        mean, top = _mean_max(rest[k])
+        theirs = paper_order[i] if i < len(paper_order) else ""
+        lines.append(f"| {i + 1} | {k} | {mean:.0f} | {top:.0f} | {theirs} |")
+    return lines
+
+
+def _files(run_path: Path) -> list[str]:
+    """What this run folder holds, as written, and what a copy may lack."""
+    rows = [("results.csv", "every rollout, one row per flight"),
+            ("results.json", "the rows and every summary of this report"),
+            ("trajectories.npz", "the reference, S4 and B3 flights, per step"),
+            ("optimum/optimum.csv", "B2 per evaluation start"),
+            ("figures/", "the figures")]
+    lines = []
+    for name, what in rows:
+        path = run_path / name.rstrip("/")
+        if name == "results.csv" and path.is_file():
+            n = sum(1 for _ in path.open()) - 1
+            what += f" ({n} rows)"
+        if name == "figures/" and path.is_dir():
+            made = sorted(p.name for p in path.iterdir() if p.suffix in (".png",
+                                                                        ".gif"))
+            what += f": {', '.join(made)}"
+        where = "here" if path.exists() else "not written"
+        lines.append(f"- `{name}`: {what}; {where}.")
+    lines.append("- Paths are relative to the run folder that wrote this report; a "
+                 "copy of the report elsewhere (such as docs/paper-run/) may ship "
+                 "without some of them, and `glider-sweep paper` with the same "
+                 "preset writes them all again.")
+    return lines
+
+
 def _verdicts(summary: dict) -> list[str]:
     s1 = {k: v for k, v in summary["s1_missing"].items() if k != "all live"}
     s2 = {k: v for k, v in summary["s2_single"].items() if k != "none"}
@@ -123,10 +197,24 @@ def write_report(run_path: Path) -> Path:
     s4_frac = _s4_fraction(summary, optimum)
     lines = [
         f"# Study report ({manifest['spec']['preset']} preset)", "",
-        f"git {manifest['git_revision']}; devices {manifest.get('devices')}; "
-        f"stage seconds {json.dumps(manifest['stage_seconds'])}", "",
+        f"git {manifest['git_revision']}; devices {manifest.get('devices')}.", "",
+        *_stage_times(manifest["stage_seconds"]), "",
         "## Protocol", "", _protocol(manifest["spec"]), "",
         "## Frames", "", paper.FRAME_NOTE, "",
+        "## Fig. 8: one cue missing (S1), R in J/kg over the evaluation starts", "",
+        "The all-cue agent with one cue held at each of the five fixed values; "
+        "R_avg = mean over the five, then mean (and max) over the starts. Ranked "
+        "from the most harmful loss (lowest R) down; the paper names its three "
+        "most harmful (section 3.1).", "",
+        *_ranked_table(summary["s1_missing"], "all live", "cue held",
+                       paper.S1_MOST_HARMFUL, ascending=True), "",
+        "## Fig. 10: one cue live (S2), R in J/kg over the evaluation starts", "",
+        "The all-cue agent with only this cue live, the other 11 held at one fixed "
+        "value; R = the best of the five, then mean (and max) over the starts. "
+        "Baseline: all 12 held. Ranked best first; the paper names the two single "
+        "cues that guide soaring (section 3.2).", "",
+        *_ranked_table(summary["s2_single"], "none", "cue live",
+                       paper.S2_EFFECTIVE, ascending=False), "",
         "## Table 5: pairs by masking (S3), R in J/kg over the eight starts", "",
         *_table5(summary), "",
         "## Fig. 16: retrained combinations (S4), best seed per training start,",
@@ -147,7 +235,7 @@ def write_report(run_path: Path) -> Path:
               "measured inputs only).", "",
               *_yardsticks(summary, optimum), "",
               "## Where we agree and where we differ", "", *_verdicts(summary),
-              "", "Figures: figures/*.png; every rollout: results.csv.", ""]
+              "", "## Files", "", *_files(run_path), ""]
     path = run_path / "report.md"
     atomic_write_text(path, "\n".join(lines))
     return path
