@@ -1,4 +1,4 @@
-"""What the paper's study trains and flies (STUDY.md S0-S4), and its presets."""
+"""What the paper's study trains and flies (docs/study.md, S0-S4), and its presets."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ import numpy as np
 from glider_jax import CUE_NAMES, EnvParams, cue_mask_from_names, make_env_params
 
 _R = 50.0 * math.sqrt(2.0)
-#: The eight evaluation starts (STUDY.md, Fig. 6), m (north, east); heading +x.
+#: The eight evaluation starts (paper Fig. 6; docs/study.md, Starts), m (north,
+#: east); heading +x.
 EVAL_STARTS: tuple[tuple[float, float], ...] = (
     (-50.0, -50.0), (0.0, -_R), (50.0, -50.0), (_R, 0.0),
     (50.0, 50.0), (0.0, _R), (-50.0, 50.0), (-_R, 0.0),

@@ -1,4 +1,4 @@
-"""The paper's study end to end (STUDY.md), one stage after another:
+"""The paper's study end to end (docs/study.md), one stage after another:
 
 - train: S0's and S4's agents in one batch (stages.train), each keeping its best
   validated snapshot (stages.select);

@@ -23,7 +23,7 @@ S4_RANKING_TOP = ("tau+V_w", "tau+a_w", "tau")
 #: frame; in ours, mirrored across x, the sign flips).
 CIRCLING_ROLL_DEG = -48.0
 
-#: A note on frames, repeated in the report (STUDY.md, Frames).
+#: A note on frames, repeated in the report (docs/conventions.md, Frames).
 FRAME_NOTE = (
     "The paper does not give its ground frame's handedness. We read its x, y as "
     "north, east (NED). If it used x east, y north, z up, our frame is its mirror "

@@ -1,4 +1,5 @@
-"""The rollouts of S0-S4 (STUDY.md): which cues are live and what the rest show."""
+"""The rollouts of S0-S4 (docs/study.md, S0-S4): which cues are live and what the
+rest show."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""B2: the reachable bound R for each of the eight evaluation starts (STUDY.md).
+"""B2: the reachable bound R for each of the eight evaluation starts (paper Fig. 6;
+docs/study.md, B2).
 
 ``run_optimum(out_dir)`` optimises the 100 open-loop setpoint pairs from every start
 in one compiled call (pilots.optimum.optimise_starts) and writes

@@ -8,8 +8,9 @@ rotation of an evaluation start (those are +x plus multiples of 45 deg; see
 tests/test_start_heading.py). The policies and their mean validation R (J/kg) are
 saved as ``selection/chunk_NNNN.npz`` before that chunk's checkpoint, so a resumed
 run has every snapshot. The kept policy of an agent is its snapshot with the
-highest validation R: STUDY.md's "keep the agent with the highest R", applied to
-the chunks of a seed as well as to the seeds (choice; the evaluation starts are
+highest validation R: the paper's "the one that maximizes ... R is selected"
+(section 2.3.4), applied to the chunks of a seed as well as to the seeds (a
+choice, docs/study.md, Snapshot and seed selection; the evaluation starts are
 never used to choose).
 """
 
