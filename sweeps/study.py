@@ -5,13 +5,15 @@
 - evaluate: S0 and S4 with their own cues, then S1-S3 with cues held (stages.mask,
   flown by stages.fly), and B3, the classical pilot (stages.pilot);
 - optimum: B2, the bound per evaluation start (stages.optimum);
-- figures and report (analysis).
+- figures, the all-cue agent's flight animation (not for the tiny preset) and the
+  report (analysis).
 
 Each stage is recorded in the manifest when finished, so a resumed run redoes none.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -33,6 +35,10 @@ from sweeps.storage.rundir import RunDir
 
 AGENTS = "agents"
 OPTIMUM = "optimum"
+#: The all-cue agent's flights from these evaluation starts, animated in figures/.
+ANIMATION = "flight_all_cue_agent.gif"
+ANIMATION_STARTS = (0, 4)
+ANIMATION_STRIDE = 2  # every 2nd 1 s step: about 50 frames, a few hundred KB
 
 
 def run_paper(run: RunDir, spec: StudySpec,
@@ -44,6 +50,8 @@ def run_paper(run: RunDir, spec: StudySpec,
     _stage(run, "evaluate", lambda: _evaluate(run, spec))
     _stage(run, "optimum", lambda: _optimum(run, spec))
     _stage(run, "figures", lambda: figures.make_all(Path(run.path)))
+    if spec.preset != "tiny":  # tens of seconds of drawing: not in the quick tests
+        _stage(run, "animation", lambda: _animation(run, spec))
     _stage(run, "report", lambda: report.write_report(Path(run.path)))
 
 
@@ -121,3 +129,20 @@ def _optimum(run: RunDir, spec: StudySpec) -> None:
                 iterations=spec.optimum_iterations,
                 fine_iterations=spec.optimum_fine_iterations, key_seed=spec.seed,
                 starts=[EVAL_STARTS[s] for s in spec.eval_starts])
+
+
+def _animation(run: RunDir, spec: StudySpec) -> None:
+    """figures/flight_all_cue_agent.gif: S0's kept agent from two evaluation
+    starts in 3-D (analysis.animation, as glider-sweep animate draws it)."""
+    from sweeps.analysis import animation
+
+    out = run.path / figures.FIGURES / ANIMATION
+    if out.is_file():  # written by an attempt killed after it
+        return
+    policy, table, _ = load_policies(run.path / AGENTS, td3_config)
+    best = json.loads((run.path / "results.json").read_text())["best_s0_agent"]
+    starts = [s for s in ANIMATION_STARTS if s in spec.eval_starts]
+    key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 20_000)
+    flights, updraft = animation.fly_agent(policy, table, best, starts, key)
+    animation.render(flights, updraft, out, f"The all-cue agent (S0, agent {best}) "
+                     "in the paper's updraft", stride=ANIMATION_STRIDE, dpi=80)

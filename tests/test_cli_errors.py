@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from matplotlib import animation
 
 from sweeps.cli import main
 from sweeps.spec import PRESETS, preset
@@ -42,6 +43,7 @@ def _agents_folder(path: Path, **changes) -> Path:
     meta.update(changes)
     (path / "agents" / "policy").mkdir(parents=True)
     (path / "agents" / "agents.json").write_text(json.dumps(meta))
+    (path / "results.json").write_text(json.dumps({"best_s0_agent": 0}))
     return path
 
 
@@ -81,6 +83,7 @@ def tree(tmp_path):
     del meta["spec"]
     (tmp_path / "no_spec/agents/agents.json").write_text(json.dumps(meta))
     (tmp_path / "taken.csv").write_text("x\n")
+    (tmp_path / "taken.gif").write_text("x\n")
     return tmp_path
 
 
@@ -94,7 +97,7 @@ CASES = {
     "restarts-0": (["optimum", "--out", "T/new", "--restarts", "0"],
                    ["--restarts", "'0'", "integer >= 1"]),
     "unknown-command": (["fly", "--out", "T/new"],
-                        ["invalid choice: 'fly'", "'paper'"]),
+                        ["invalid choice: 'fly'", "'paper'", "'animate'"]),
     "unknown-option": (["paper", "--presets", "tiny"],
                        ["unrecognized arguments: --presets"]),
     "spread-abc": (["paper", "--train-heading-spread-deg", "abc", "--out", "T/new"],
@@ -142,7 +145,30 @@ CASES = {
                        "T/o.csv"], ["--cues", "'lift'", "V_w"]),
     "optimum-out-file": (["optimum", "--out", "T/taken.csv"],
                          ["T/taken.csv", "not a folder"]),
+    "animate-start-9": (["animate", "T/saved", "--start", "9", "--out", "T/a.gif"],
+                        ["--start 9", "0 to 7"]),
+    "animate-start-abc": (["animate", "T/saved", "--start", "a", "--out",
+                           "T/a.gif"], ["--start 'a'", "0 to 7"]),
+    "animate-agent-99": (["animate", "T/saved", "--agent", "99", "--out",
+                          "T/a.gif"], ["--agent 99", "0 to 3"]),
+    "animate-agent-neg": (["animate", "T/saved", "--agent", "-1", "--out",
+                           "T/a.gif"], ["--agent -1", "0 to 3"]),
+    "animate-suffix": (["animate", "T/saved", "--out", "T/a.png"],
+                       ["'.png'", ".gif, .mp4"]),
+    "animate-out-exists": (["animate", "T/saved", "--out", "T/taken.gif"],
+                           ["T/taken.gif", "already exists"]),
+    "animate-missing": (["animate", "T/nowhere", "--out", "T/a.gif"],
+                        ["T/nowhere", "does not exist"]),
+    "animate-no-results": (["animate", "T/empty", "--out", "T/a.gif"],
+                           ["results.json", "--agent N"]),
+    "animate-stride-0": (["animate", "T/saved", "--stride", "0", "--out",
+                          "T/a.gif"], ["--stride", "'0'", "integer >= 1"]),
 }
+if not animation.writers.is_available("ffmpeg"):
+    CASES["animate-mp4-without-ffmpeg"] = (
+        ["animate", "T/saved", "--out", "T/a.mp4"], [".mp4", "ffmpeg", ".gif"])
+
+
 @pytest.mark.parametrize("name", list(CASES))
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tree, capsys, name):
     argv, needles = CASES[name]

@@ -28,7 +28,7 @@ SUBCOMMANDS = sorted(_subparsers())
 
 
 def test_every_sub_command_is_listed():
-    assert SUBCOMMANDS == ["evaluate", "optimum", "paper"]
+    assert SUBCOMMANDS == ["animate", "evaluate", "optimum", "paper"]
 
 
 @pytest.mark.parametrize("name", SUBCOMMANDS)

@@ -252,3 +252,59 @@ def test_report_times_and_s1_s2_tables_match_the_summaries(tiny_run):
         assert ranked == sorted(ranked, reverse=not ascending)
     n_rows = len(read_csv(tiny_run / "results.csv"))
     assert f"`results.csv`: every rollout, one row per flight ({n_rows} rows)" in report
+
+
+def test_animate_writes_one_frame_per_drawn_step_and_refuses_bad_input(
+        tiny_run, tmp_path, capsys):
+    from PIL import Image
+
+    from sweeps.analysis.animation import frame_steps
+    from sweeps.study import ANIMATION
+
+    assert not (tiny_run / "figures" / ANIMATION).exists()  # not for tiny
+    best = json.loads((tiny_run / "results.json").read_text())["best_s0_agent"]
+    steps = {r["eval_start"]: r["steps"] for r in read_csv(tiny_run / "results.csv")
+             if r["stage"] == "S0" and r["agent"] == best}
+    out = tmp_path / "flight.gif"
+    before = _listing(tiny_run)
+    assert main(["animate", str(tiny_run), "--start", "0,4", "--stride", "30",
+                 "--out", str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    expected = len(frame_steps(max(steps[0], steps[4]), 30))
+    with Image.open(out) as gif:
+        assert gif.n_frames == printed["frames"] == expected
+    n_agents = len(preset("tiny").agents())
+    for argv, needle in [(["--start", "8"], "--start 8"),
+                         (["--agent", str(n_agents)], f"--agent {n_agents}"),
+                         (["--out", str(out)], "already exists")]:
+        argv = ["animate", str(tiny_run), "--out", str(tmp_path / "bad.gif"), *argv]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert needle in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "bad.gif").exists() and _listing(tiny_run) == before
+
+
+def test_paper_stage_animates_the_all_cue_agent(tiny_run, tmp_path, monkeypatch):
+    """The stage the quick and paper presets run after the figures (the tiny
+    preset skips it), here on a copy of the tiny run, every 25th step."""
+    import shutil
+
+    from PIL import Image
+
+    from sweeps import study
+    from sweeps.analysis.animation import frame_steps
+    from sweeps.storage.rundir import RunDir
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run / "agents", run / "agents")
+    shutil.copy(tiny_run / "results.json", run / "results.json")
+    (run / "figures").mkdir()
+    monkeypatch.setattr(study, "ANIMATION_STRIDE", 25)
+    study._animation(RunDir(run, {}), preset("tiny"))
+    gif = run / "figures" / study.ANIMATION
+    best = json.loads((run / "results.json").read_text())["best_s0_agent"]
+    n = max(r["steps"] for r in read_csv(tiny_run / "results.csv")
+            if r["stage"] == "S0" and r["agent"] == best)
+    with Image.open(gif) as im:  # steps 0, 25, ... and the last
+        assert im.n_frames == len(frame_steps(n, 25))
+    assert gif.stat().st_size < 600_000

@@ -3,6 +3,7 @@
   glider-sweep paper [--preset paper|quick|tiny] [--out DIR | --resume RUN_DIR]
   glider-sweep evaluate CHECKPOINT_DIR [--starts ...] [--updraft ...] --out CSV
   glider-sweep optimum --out DIR [--restarts N]
+  glider-sweep animate RUN_DIR [--agent N] [--start K[,K]] --out flight.gif
 
 Bad input prints one line naming the problem and what is allowed, exits with
 status 2 and leaves everything on disk as it was.
@@ -150,6 +151,29 @@ def build_parser() -> argparse.ArgumentParser:
     opt.add_argument("--restarts", type=_count, default=64, metavar="N",
                      help="random restarts of the search per start (an integer >= "
                           "1; more restarts give a tighter bound)")
+    anim = sub.add_parser(
+        "animate", help="a 3-D animation of one agent's flights",
+        description="Fly one saved agent of a run from evaluation starts and write "
+                    "a 3-D animation: the flight over the updraft field, the glider "
+                    "drawn with its attitude, and its altitude and specific energy "
+                    "g h + V^2/2 (J/kg) as it flies.")
+    anim.add_argument("run", type=Path, metavar="RUN_DIR",
+                      help="a finished run folder")
+    anim.add_argument("--agent", type=int, default=None, metavar="N",
+                      help="index of the agent (the 'agent' column of results.csv) "
+                           "(default: the all-cue agent, results.json's "
+                           "best_s0_agent)")
+    anim.add_argument("--start", default="0", metavar="K[,K...]",
+                      help="index of the evaluation start (0-7, paper Fig. 6; "
+                           "docs/study.md, Starts), or two or more joined by ',' "
+                           "(one panel each)")
+    anim.add_argument("--stride", type=_count, default=2, metavar="N",
+                      help="draw every this many 1 s steps")
+    anim.add_argument("--dpi", type=_count, default=80, metavar="N",
+                      help="resolution, dots per inch")
+    anim.add_argument("--out", type=Path, required=True, metavar="FILE",
+                      help="file to write (new): .gif, or .mp4 where matplotlib "
+                           "finds ffmpeg")
     return parser
 
 
@@ -176,6 +200,10 @@ def main(argv: list[str] | None = None) -> int:
             from sweeps.cli.evaluate import cmd_evaluate
 
             cmd_evaluate(args)
+        elif args.command == "animate":
+            from sweeps.cli.animate import cmd_animate
+
+            cmd_animate(args)
         else:
             from sweeps.cli.optimum import cmd_optimum
 

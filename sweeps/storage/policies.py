@@ -71,6 +71,12 @@ def _read_meta(path: Path) -> tuple[dict, StudySpec, list[AgentSpec]]:
     return meta, spec, table
 
 
+def read_agents(path: Path) -> list[AgentSpec]:
+    """The agent table saved in ``path`` (checked as load_policies checks it),
+    without loading the policies."""
+    return _read_meta(path)[2]
+
+
 def load_policies(path: Path, config_of: Callable[[StudySpec], agents.TD3Config]
                   ) -> tuple[agents.Policy, list[AgentSpec], StudySpec]:
     """(policy batch, agent table, spec) from a folder written by save_policies.
