@@ -190,3 +190,118 @@ def test_rollouts_compile_once_across_stages(tiny_run):
             batch.add(a % len(table), eval_params(EVAL_STARTS[a % 8], ()))
         fly(policy, batch, jax.random.PRNGKey(n))
     assert batched_rollouts(SoaringEnv(), 100, True)._cache_size() == 1
+
+
+def test_every_figure_is_written_and_strips_put_the_baseline_first(tiny_run):
+    """Figs. 8-13: 'all live' first, then by mean R (highest first), 'none' last;
+    the order read from the function that draws them."""
+    from sweeps.analysis.figures import BASELINE, NONE, category_order, strip_tables
+
+    made = {p.name for p in (tiny_run / "figures").glob("*.png")}
+    assert made == {f"{name}.png" for name in FIGURES}
+    summary = json.loads((tiny_run / "results.json").read_text())["summary"]
+    tables = strip_tables(summary)
+    assert NONE in tables["fig10_single_cue.png"][0]
+    for name, (table, title, _, caption) in tables.items():
+        order = category_order(table)
+        assert sorted(order) == sorted(table) and order[0] == BASELINE, name
+        assert NONE not in order or order[-1] == NONE
+        means = [np.nanmean(table[k]) for k in order if k not in (BASELINE, NONE)]
+        assert means == sorted(means, reverse=True), name
+        assert title.startswith("Fig.") and "dot: one evaluation start" in caption
+
+
+def _md_table(report: str, heading: str) -> list[list[str]]:
+    """The cells of the first table after the line starting with ``heading``."""
+    lines = report.splitlines()
+    i = next(i for i, line in enumerate(lines) if line.startswith(heading))
+    rows = []
+    for line in lines[i + 1:]:
+        if line.startswith("|"):
+            rows.append([c.strip() for c in line.strip("|").split("|")])
+        elif rows:
+            break
+    return rows[2:]  # without the header and the alignment row
+
+
+def test_report_times_and_s1_s2_tables_match_the_summaries(tiny_run):
+    import re
+
+    from sweeps.analysis.report import seconds
+
+    report = (tiny_run / "report.md").read_text()
+    assert not re.search(r"\d\.\d{3,}", report)  # no 15-digit floats
+    times = json.loads((tiny_run / "manifest.json").read_text())["stage_seconds"]
+    for stage in ("train", "evaluate", "optimum", "figures"):
+        assert f"| {stage} | {seconds(times[stage])} |" in report
+    summary = json.loads((tiny_run / "results.json").read_text())["summary"]
+    for heading, key, baseline, ascending in [
+            ("## Fig. 8: one cue missing (S1)", "s1_missing", "all live", True),
+            ("## Fig. 10: one cue live (S2)", "s2_single", "none", False)]:
+        rows = _md_table(report, heading)
+        assert rows[0][1] == f"{baseline} (baseline)"
+        ours = {r[1].replace(" (baseline)", ""): r for r in rows}
+        assert set(ours) == set(summary[key])
+        for cue, r in summary[key].items():
+            r = np.asarray(r, float)
+            assert ours[cue][2:4] == [f"{np.nanmean(r):.0f}", f"{np.nanmax(r):.0f}"]
+        ranked = [float(r[2]) for r in rows[1:]]
+        assert ranked == sorted(ranked, reverse=not ascending)
+    n_rows = len(read_csv(tiny_run / "results.csv"))
+    assert f"`results.csv`: every rollout, one row per flight ({n_rows} rows)" in report
+
+
+def test_animate_writes_one_frame_per_drawn_step_and_refuses_bad_input(
+        tiny_run, tmp_path, capsys):
+    from PIL import Image
+
+    from sweeps.analysis.animation import frame_steps
+    from sweeps.study import ANIMATION
+
+    assert not (tiny_run / "figures" / ANIMATION).exists()  # not for tiny
+    best = json.loads((tiny_run / "results.json").read_text())["best_s0_agent"]
+    steps = {r["eval_start"]: r["steps"] for r in read_csv(tiny_run / "results.csv")
+             if r["stage"] == "S0" and r["agent"] == best}
+    out = tmp_path / "flight.gif"
+    before = _listing(tiny_run)
+    assert main(["animate", str(tiny_run), "--start", "0,4", "--stride", "30",
+                 "--out", str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    expected = len(frame_steps(max(steps[0], steps[4]), 30))
+    with Image.open(out) as gif:
+        assert gif.n_frames == printed["frames"] == expected
+    n_agents = len(preset("tiny").agents())
+    for argv, needle in [(["--start", "8"], "--start 8"),
+                         (["--agent", str(n_agents)], f"--agent {n_agents}"),
+                         (["--out", str(out)], "already exists")]:
+        argv = ["animate", str(tiny_run), "--out", str(tmp_path / "bad.gif"), *argv]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert needle in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "bad.gif").exists() and _listing(tiny_run) == before
+
+
+def test_paper_stage_animates_the_all_cue_agent(tiny_run, tmp_path, monkeypatch):
+    """The stage the quick and paper presets run after the figures (the tiny
+    preset skips it), here on a copy of the tiny run, every 25th step."""
+    import shutil
+
+    from PIL import Image
+
+    from sweeps import study
+    from sweeps.analysis.animation import frame_steps
+    from sweeps.storage.rundir import RunDir
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run / "agents", run / "agents")
+    shutil.copy(tiny_run / "results.json", run / "results.json")
+    (run / "figures").mkdir()
+    monkeypatch.setattr(study, "ANIMATION_STRIDE", 25)
+    study._animation(RunDir(run, {}), preset("tiny"))
+    gif = run / "figures" / study.ANIMATION
+    best = json.loads((run / "results.json").read_text())["best_s0_agent"]
+    n = max(r["steps"] for r in read_csv(tiny_run / "results.csv")
+            if r["stage"] == "S0" and r["agent"] == best)
+    with Image.open(gif) as im:  # steps 0, 25, ... and the last
+        assert im.n_frames == len(frame_steps(n, 25))
+    assert gif.stat().st_size < 600_000
