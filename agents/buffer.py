@@ -14,6 +14,9 @@ class ReplayBuffer:
     obs, next_obs: (capacity, obs_dim); action: (capacity, action_dim) normalised
     to [-1, 1]; reward: (capacity,) already multiplied by reward_scale;
     terminated: (capacity,) bool; ptr: next write index; size: filled entries.
+    critic_obs, next_critic_obs: (capacity, critic_obs_dim), the critic's
+    observations of o and o', only for a privileged critic (None otherwise, so a
+    symmetric agent's buffer holds and costs nothing more).
     """
 
     obs: jax.Array
@@ -23,11 +26,17 @@ class ReplayBuffer:
     terminated: jax.Array
     ptr: jax.Array
     size: jax.Array
+    critic_obs: jax.Array | None = None
+    next_critic_obs: jax.Array | None = None
 
 
 def buffer_init(capacity: int, obs_dim: int, action_dim: int,
-                dtype: jnp.dtype = jnp.float32) -> ReplayBuffer:
-    """An empty buffer of `capacity` transitions."""
+                dtype: jnp.dtype = jnp.float32,
+                critic_obs_dim: int | None = None) -> ReplayBuffer:
+    """An empty buffer of `capacity` transitions (with critic observations of
+    critic_obs_dim when that is given)."""
+    critic = (None if critic_obs_dim is None
+              else jnp.zeros((capacity, critic_obs_dim), dtype))
     return ReplayBuffer(
         obs=jnp.zeros((capacity, obs_dim), dtype),
         action=jnp.zeros((capacity, action_dim), dtype),
@@ -36,15 +45,32 @@ def buffer_init(capacity: int, obs_dim: int, action_dim: int,
         terminated=jnp.zeros((capacity,), bool),
         ptr=jnp.zeros((), jnp.int32),
         size=jnp.zeros((), jnp.int32),
+        critic_obs=critic,
+        next_critic_obs=None if critic is None else jnp.zeros_like(critic),
     )
 
 
 def buffer_add(buf: ReplayBuffer, obs: jax.Array, action: jax.Array,
                reward: jax.Array, next_obs: jax.Array,
-               terminated: jax.Array) -> ReplayBuffer:
-    """Write one transition at `ptr` (overwriting the oldest when full)."""
+               terminated: jax.Array, critic_obs: jax.Array | None = None,
+               next_critic_obs: jax.Array | None = None) -> ReplayBuffer:
+    """Write one transition at `ptr` (overwriting the oldest when full).
+
+    critic_obs and next_critic_obs are required exactly when the buffer holds
+    critic observations."""
     i = buf.ptr
     capacity = buf.reward.shape[0]
+    extra = {}
+    if buf.critic_obs is not None:
+        if critic_obs is None or next_critic_obs is None:
+            raise ValueError("buffer_add: this buffer holds critic observations; "
+                             "pass critic_obs and next_critic_obs")
+        dt = buf.critic_obs.dtype
+        extra = {"critic_obs": buf.critic_obs.at[i].set(critic_obs.astype(dt)),
+                 "next_critic_obs": buf.next_critic_obs.at[i].set(
+                     next_critic_obs.astype(dt))}
+    elif critic_obs is not None or next_critic_obs is not None:
+        raise ValueError("buffer_add: this buffer holds no critic observations")
     return buf.replace(
         obs=buf.obs.at[i].set(obs.astype(buf.obs.dtype)),
         action=buf.action.at[i].set(action.astype(buf.action.dtype)),
@@ -53,6 +79,7 @@ def buffer_add(buf: ReplayBuffer, obs: jax.Array, action: jax.Array,
         terminated=buf.terminated.at[i].set(terminated),
         ptr=(i + 1) % capacity,
         size=jnp.minimum(buf.size + 1, capacity),
+        **extra,
     )
 
 
@@ -64,18 +91,25 @@ def buffer_sample(buf: ReplayBuffer, key: jax.Array, batch_size: int) -> dict:
 
 
 def buffer_gather(buf: ReplayBuffer, idx: jax.Array) -> dict:
-    """The transitions at indices `idx` (any shape) as a dict of arrays."""
-    return {
+    """The transitions at indices `idx` (any shape) as a dict of arrays (with
+    critic_obs and next_critic_obs when the buffer holds them)."""
+    out = {
         "obs": buf.obs[idx],
         "action": buf.action[idx],
         "reward": buf.reward[idx],
         "next_obs": buf.next_obs[idx],
         "terminated": buf.terminated[idx],
     }
+    if buf.critic_obs is not None:
+        out["critic_obs"] = buf.critic_obs[idx]
+        out["next_critic_obs"] = buf.next_critic_obs[idx]
+    return out
 
 
 def buffer_nbytes(capacity: int, obs_dim: int, action_dim: int,
-                  dtype: jnp.dtype = jnp.float32) -> int:
+                  dtype: jnp.dtype = jnp.float32,
+                  critic_obs_dim: int | None = None) -> int:
     """Bytes of one agent's buffer, computed from the array shapes (no allocation)."""
-    shapes = jax.eval_shape(lambda: buffer_init(capacity, obs_dim, action_dim, dtype))
+    shapes = jax.eval_shape(lambda: buffer_init(capacity, obs_dim, action_dim, dtype,
+                                                critic_obs_dim))
     return sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(shapes))

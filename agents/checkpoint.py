@@ -2,8 +2,10 @@
 
 Layout of a checkpoint directory:
   state/          orbax StandardCheckpointer tree (the TrainState batch)
-  td3_meta.json   config fingerprint, batch shape, dims, whether the buffer is in;
-                  written last, so a directory without it is partial.
+  td3_meta.json   config fingerprint, batch shape, dims, whether the buffer is in,
+                  which critic (symmetric or privileged, with the critic
+                  observation's size); written last, so a directory without it
+                  is partial.
 """
 
 from __future__ import annotations
@@ -31,12 +33,16 @@ class CheckpointError(ValueError):
 
 def _meta(state: TrainState, config: TD3Config, include_buffer: bool,
           extra: dict | None) -> dict:
+    critic_dim = (None if state.critic_scaling is None
+                  else int(state.critic_scaling.obs_offset.shape[-1]))
     return {
         "format": FORMAT,
         "config": config.to_dict(),
         "batch_shape": list(state.step.shape),
         "obs_dim": int(state.obs.shape[-1]),
         "action_dim": int(state.scaling.act_low.shape[-1]),
+        "critic": config.critic,
+        "critic_obs_dim": critic_dim,
         "include_buffer": include_buffer,
         "step": int(np.max(np.asarray(state.step))),
         "extra": extra or {},
@@ -83,6 +89,12 @@ def read_meta(path: str | os.PathLike) -> dict:
 
 
 def _check_config(path: Path, meta: dict, config: TD3Config) -> None:
+    saved = meta.get("critic", "symmetric")  # written before the field: symmetric
+    if saved != config.critic:
+        raise CheckpointError(
+            f"checkpoint {path} was trained with a {saved} critic (TD3Config.critic"
+            f" = {saved!r}), the given config has critic = {config.critic!r}; "
+            "refusing to load it")
     want = config.to_dict()
     got = meta["config"]
     diff = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
@@ -120,6 +132,14 @@ def restore_checkpoint(path: str | os.PathLike, config: TD3Config, env: Env,
     params = env.default_params if env_params is None else env_params
     batch = tuple(meta["batch_shape"])
     like = abstract_state(config, env, params, batch)
+    saved_dim = meta.get("critic_obs_dim")
+    if saved_dim is not None:
+        env_dim = int(like.critic_scaling.obs_offset.shape[-1])
+        if env_dim != saved_dim:
+            raise CheckpointError(
+                f"checkpoint {path} has a critic observation of size {saved_dim}, "
+                f"the env's critic_observation_space gives {env_dim}; refusing to "
+                "load it")
     sharding = sharding or jax.sharding.SingleDeviceSharding(jax.devices()[0])
     with_sharding = lambda x: jax.ShapeDtypeStruct(  # noqa: E731
         x.shape, x.dtype, sharding=sharding)

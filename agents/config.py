@@ -40,7 +40,10 @@ class TD3Config:
     (None = take from the env; set, they must match it), log_interval (env steps
     per metrics row), matmul_dtype ("float32" or "bfloat16": the operand type of
     the networks' matmuls; params, Adam states, accumulation and everything
-    else stay float32).
+    else stay float32), critic ("symmetric": the critics see the actor's
+    observation; "privileged": they see the env's critic observation, an
+    asymmetric actor-critic after Pinto et al. 2018, see agents/contract.py;
+    the actor, and so the flying policy, still sees only its observation).
     """
 
     learning_rate: float = 3e-4
@@ -62,6 +65,7 @@ class TD3Config:
     action_dim: int | None = _static(None)
     log_interval: int = _static(1000)
     matmul_dtype: str = _static("float32")
+    critic: str = _static("symmetric")
 
     @property
     def warmup_steps(self) -> int:
@@ -71,11 +75,23 @@ class TD3Config:
         auto = min(max(self.total_steps // 20, 1000), 5000)
         return min(auto, self.total_steps // 4)
 
+    @property
+    def privileged_critic(self) -> bool:
+        """Whether the critics see the env's critic observation."""
+        return self.critic == "privileged"
+
     def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (array leaves become nested lists)."""
+        """Plain-JSON form (array leaves become nested lists).
+
+        Fields added after configs were first saved are left out while they hold
+        the value that reproduces the old behaviour (``_ADDED_LATER``), so saved
+        configs, fingerprints and the checks on them stay valid.
+        """
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
+            if f.name in _ADDED_LATER and v == _ADDED_LATER[f.name]:
+                continue
             if isinstance(v, jax.core.Tracer):
                 v = "<traced>"
             elif isinstance(v, tuple):
@@ -88,6 +104,10 @@ class TD3Config:
     def fingerprint(self) -> str:
         """A canonical JSON string identifying this configuration."""
         return json.dumps(self.to_dict(), sort_keys=True)
+
+
+#: Fields added later -> the value every config saved before them had.
+_ADDED_LATER: dict[str, Any] = {"critic": "symmetric"}
 
 
 def stack_configs(configs: list[TD3Config]) -> TD3Config:

@@ -5,6 +5,14 @@ Any object with these methods trains and flies; agents knows nothing else of it.
 ``info["final_observation"]``; ``step_env`` is the same step without the reset.
 Only ``terminated`` stops the TD3 bootstrap; truncated transitions bootstrap from
 the final observation.
+
+Optional, for ``TD3Config(critic="privileged")`` (an asymmetric actor-critic,
+Pinto et al. 2018): an env that also has the methods of ``PrivilegedEnv`` gives
+the critics, which only training uses, an observation of its own (the full state,
+say), while the actor, and so every flight of a trained policy, sees only
+``obs``. Its ``step`` must then put the critic observation of the state reached
+before the reset in ``info["final_critic_observation"]``, as it does the
+observation in ``info["final_observation"]``.
 """
 
 from __future__ import annotations
@@ -50,3 +58,27 @@ class Env(Protocol):
     @property
     def default_params(self) -> Any:
         ...
+
+
+@runtime_checkable
+class PrivilegedEnv(Protocol):
+    """The optional critic observation (see the module docstring)."""
+
+    def critic_observation(self, params: Any, state: Any) -> jax.Array:
+        """The critics' view (critic_obs_dim,) of env state ``state``."""
+        ...
+
+    def critic_observation_space(self, params: Any) -> Space:
+        """A Box of shape (critic_obs_dim,); its finite bounds normalise the
+        critics' inputs as observation_space's do the actor's."""
+        ...
+
+
+#: The key of ``step``'s info holding the pre-reset critic observation.
+FINAL_CRITIC_OBSERVATION = "final_critic_observation"
+
+
+def has_critic_observation(env: Any) -> bool:
+    """Whether ``env`` provides the optional critic observation."""
+    return all(callable(getattr(env, name, None)) for name in
+               ("critic_observation", "critic_observation_space"))

@@ -23,7 +23,9 @@ class TrainState:
     actor/critic params and their targets, Adam states, the replay buffer, the
     env state and current observation, the rng key (raw uint32 (2,)), the env
     step count, the running (unscaled) return of the current episode and the
-    obs/action scaling taken from the env's spaces.
+    obs/action scaling taken from the env's spaces; critic_scaling normalises
+    the critic observations of a privileged critic (None for a symmetric one,
+    whose critics take the actor's scaled observation).
     """
 
     actor: Any
@@ -39,6 +41,7 @@ class TrainState:
     step: jax.Array
     episode_return: jax.Array
     scaling: Scaling
+    critic_scaling: Scaling | None = None
 
 
 class Nets:
@@ -62,7 +65,10 @@ def raw_key(key: jax.Array) -> jax.Array:
 
 def init_state(config: TD3Config, nets: Nets, env: Env, env_params: Any,
                key: jax.Array) -> TrainState:
-    """Fresh networks (targets equal to them), empty buffer, env reset."""
+    """Fresh networks (targets equal to them), empty buffer, env reset.
+
+    A privileged critic is initialised on the env's critic observation; the
+    random draws are the same for both kinds of critic."""
     key = raw_key(key)
     key, k_actor, k_critic, k_reset = jax.random.split(key, 4)
     obs_space = env.observation_space(env_params)
@@ -72,15 +78,34 @@ def init_state(config: TD3Config, nets: Nets, env: Env, env_params: Any,
     act_dim = act_space.shape[0]
     dummy_a = jnp.zeros((act_dim,), obs.dtype)
     actor = nets.actor.init(k_actor, scaling.obs(obs))
-    critic = nets.critic.init(k_critic, scaling.obs(obs), dummy_a)
-    buf = buffer_init(config.buffer_size, obs.shape[0], act_dim, obs.dtype)
+    critic_scaling, critic_dim, critic_in = None, None, scaling.obs(obs)
+    if config.privileged_critic:
+        critic_scaling = make_scaling(env.critic_observation_space(env_params),
+                                      act_space, config.normalize_obs)
+        critic_obs = env.critic_observation(env_params, env_state)
+        critic_dim = critic_obs.shape[0]
+        critic_in = critic_scaling.obs(critic_obs)
+    critic = nets.critic.init(k_critic, critic_in, dummy_a)
+    buf = buffer_init(config.buffer_size, obs.shape[0], act_dim, obs.dtype,
+                      critic_dim)
     return TrainState(
         actor=actor, actor_target=actor, critic=critic, critic_target=critic,
         actor_opt=nets.actor_tx.init(actor), critic_opt=nets.critic_tx.init(critic),
         buffer=buf, env_state=env_state, obs=obs, key=key,
         step=jnp.zeros((), jnp.int32),
         episode_return=jnp.zeros((), jnp.float32), scaling=scaling,
+        critic_scaling=critic_scaling,
     )
+
+
+def critic_inputs(state: TrainState, batch: dict, key: str,
+                  actor_inputs: jax.Array) -> jax.Array:
+    """The critics' (normalised) observations of a batch: batch[key] (a critic
+    observation: "critic_obs" or "next_critic_obs") through critic_scaling for a
+    privileged critic, else the actor's normalised observations themselves."""
+    if state.critic_scaling is None:
+        return actor_inputs
+    return state.critic_scaling.obs(batch[key])
 
 
 def td_target(config: TD3Config, nets: Nets, state: TrainState, batch: dict,
@@ -89,16 +114,19 @@ def td_target(config: TD3Config, nets: Nets, state: TrainState, batch: dict,
 
     Only `terminated` stops the bootstrap; truncated transitions bootstrap from
     their true final observation (stored as next_obs). Shape (B,). noise: standard
-    normal draws of shape (B, action_dim), or None to draw them from key.
+    normal draws of shape (B, action_dim), or None to draw them from key. With a
+    privileged critic the target actor acts on the next actor observation and
+    the target critics judge on the next critic observation (next_critic_obs).
     """
     next_obs = state.scaling.obs(batch["next_obs"])
+    next_critic = critic_inputs(state, batch, "next_critic_obs", next_obs)
     a_next = nets.actor.apply(state.actor_target, next_obs)
     if noise is None:
         noise = jax.random.normal(key, a_next.shape, a_next.dtype)
     noise = noise * config.policy_noise
     noise = jnp.clip(noise, -config.noise_clip, config.noise_clip)
     a_next = jnp.clip(a_next + noise, -1.0, 1.0)
-    q_next = nets.critic.apply(state.critic_target, next_obs, a_next).min(axis=0)
+    q_next = nets.critic.apply(state.critic_target, next_critic, a_next).min(axis=0)
     not_done = 1.0 - batch["terminated"].astype(q_next.dtype)
     return jax.lax.stop_gradient(batch["reward"] + config.gamma * not_done * q_next)
 
@@ -108,7 +136,7 @@ def critic_update(config: TD3Config, nets: Nets, state: TrainState,
                   noise: jax.Array | None = None) -> tuple[TrainState, dict]:
     """Eq. 9 on both critics (summed MSE to the shared target), one Adam step."""
     y = td_target(config, nets, state, batch, key, noise)
-    obs = state.scaling.obs(batch["obs"])
+    obs = critic_inputs(state, batch, "critic_obs", state.scaling.obs(batch["obs"]))
 
     def loss_fn(params):
         q = nets.critic.apply(params, obs, batch["action"])  # (2, B)
@@ -122,13 +150,21 @@ def critic_update(config: TD3Config, nets: Nets, state: TrainState,
 
 
 def actor_update(config: TD3Config, nets: Nets, state: TrainState,
-                 obs_batch: jax.Array) -> tuple[TrainState, jax.Array]:
-    """Eq. 10 (maximise Q1(o, pi(o))) then the Polyak target updates of eq. 11."""
+                 obs_batch: jax.Array, critic_obs_batch: jax.Array | None = None
+                 ) -> tuple[TrainState, jax.Array]:
+    """Eq. 10 (maximise Q1(o, pi(o))) then the Polyak target updates of eq. 11.
+
+    A privileged critic judges on the critic observations of the same
+    transitions: the loss is -Q1(critic_obs, pi(obs)).
+    """
     obs = state.scaling.obs(obs_batch)
+    critic_obs = critic_inputs(state, {"critic_obs": critic_obs_batch},
+                               "critic_obs", obs)
     q1_params = first_head(state.critic)
 
     def loss_fn(params):
-        return -nets.q1.apply(q1_params, obs, nets.actor.apply(params, obs)).mean()
+        return -nets.q1.apply(q1_params, critic_obs,
+                              nets.actor.apply(params, obs)).mean()
 
     loss, grads = jax.value_and_grad(loss_fn)(state.actor)
     updates, opt = nets.actor_tx.update(grads, state.actor_opt, state.actor)

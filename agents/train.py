@@ -5,6 +5,8 @@ log_interval / policy_delay iterations; an iteration is policy_delay times (one 
 step, store, one critic update) then one actor update and the target updates.
 Updates are skipped (lax.cond) while the env step count is below the warm-up.
 Each iteration draws all its random numbers with one key split (see _draws).
+A privileged critic (TD3Config.critic) changes only what is stored and what the
+critics see: the same random draws, env steps and loop.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import jax.numpy as jnp
 
 from agents.buffer import buffer_add, buffer_gather
 from agents.config import TD3Config
-from agents.contract import Env
+from agents.contract import FINAL_CRITIC_OBSERVATION, Env
 from agents.td3 import Nets, TrainState, actor_update, critic_update, init_state
 from agents.validate import validate_chunk_steps, validate_config
 
@@ -35,14 +37,31 @@ def _act(config: TD3Config, nets: Nets, state: TrainState, uniform: jax.Array,
     return jnp.where(state.step < config.warmup_steps, uniform, jnp.clip(a, -1, 1))
 
 
+def _critic_observations(config, env, env_params, state: TrainState, info):
+    """{} or, for a privileged critic, the critic observations of the state
+    acted in and of the state reached (before any reset) for the buffer."""
+    if not config.privileged_critic:
+        return {}
+    if FINAL_CRITIC_OBSERVATION not in info:
+        raise ValueError(
+            f"TD3Config.critic = 'privileged' needs info[{FINAL_CRITIC_OBSERVATION!r}]"
+            f" from {type(env).__name__}.step (the critic observation before the "
+            "reset, agents/contract.py); its info has only "
+            f"{', '.join(sorted(info))}")
+    return {"critic_obs": env.critic_observation(env_params, state.env_state),
+            "next_critic_obs": info[FINAL_CRITIC_OBSERVATION]}
+
+
 def _env_step(config, nets, env, env_params, state: TrainState, draws, key):
-    """Act, step the env (auto-reset), store (o, a, r*scale, final obs, term)."""
+    """Act, step the env (auto-reset), store (o, a, r*scale, final obs, term)
+    and, for a privileged critic, the critic observations of o and o'."""
     a = _act(config, nets, state, draws["uniform"], draws["explore"])
     obs, env_state, reward, term, trunc, info = env.step(
         key, state.env_state, state.scaling.action(a), env_params)
     scaled = jnp.asarray(reward, jnp.float32) * config.reward_scale
     buf = buffer_add(state.buffer, state.obs, a, scaled, info["final_observation"],
-                     term)
+                     term, **_critic_observations(config, env, env_params, state,
+                                                  info))
     done = term | trunc
     ep_ret = state.episode_return + reward
     stats = {"episodes": done.astype(jnp.float32),
@@ -95,8 +114,10 @@ def _transition(config, nets, env, env_params, state: TrainState, draws):
     learner, info = jax.lax.cond(learn, update, skip,
                                  (state.critic, state.critic_opt))
     state = state.replace(critic=learner[0], critic_opt=learner[1])
-    return state, {**stats, **info, "obs_batch": batch["obs"],
-                   "learn": learn.astype(jnp.float32)}
+    batches = {"obs_batch": batch["obs"]}
+    if config.privileged_critic:
+        batches["critic_obs_batch"] = batch["critic_obs"]
+    return state, {**stats, **info, **batches, "learn": learn.astype(jnp.float32)}
 
 
 def _iteration(config, nets, env, env_params, state: TrainState, _):
@@ -115,7 +136,9 @@ def _iteration(config, nets, env, env_params, state: TrainState, _):
 
     def update(learner):
         s = state.replace(**dict(zip(fields, learner, strict=True)))
-        s, loss = actor_update(config, nets, s, out["obs_batch"][-1])
+        critic_obs = (out["critic_obs_batch"][-1] if config.privileged_critic
+                      else None)
+        s, loss = actor_update(config, nets, s, out["obs_batch"][-1], critic_obs)
         return tuple(getattr(s, f) for f in fields), loss
 
     def skip(learner):

@@ -9,7 +9,10 @@ import jax
 import numpy as np
 
 from agents.config import TD3Config
-from agents.contract import Env
+from agents.contract import Env, has_critic_observation
+
+#: The allowed values of TD3Config.critic.
+CRITICS = ("symmetric", "privileged")
 
 # field -> (low, high, low_inclusive, high_inclusive)
 _RANGES: dict[str, tuple[float, float, bool, bool]] = {
@@ -72,6 +75,8 @@ def _check_static(c: TD3Config) -> None:
         _check_int("learning_starts", c.learning_starts, 0, c.total_steps)
     if c.matmul_dtype not in ("float32", "bfloat16"):
         _fail("matmul_dtype", c.matmul_dtype, "'float32' or 'bfloat16'")
+    if c.critic not in CRITICS:
+        _fail("critic", c.critic, " or ".join(map(repr, CRITICS)))
     for name in ("actor_hidden", "critic_hidden"):
         sizes = getattr(c, name)
         if not isinstance(sizes, tuple) or not all(
@@ -93,7 +98,8 @@ def validate_config(config: TD3Config, env: Env | None = None,
 
     Numeric leaves are checked when concrete (arrays are checked elementwise);
     traced leaves (inside a user's vmap) are skipped. With an env, obs_dim and
-    action_dim are checked against env.observation_space / env.action_space.
+    action_dim are checked against env.observation_space / env.action_space,
+    and critic="privileged" needs the env's critic observation (a 1-D Box).
     """
     if not isinstance(config, TD3Config):
         raise TypeError(f"expected a TD3Config, got {type(config).__name__}")
@@ -110,6 +116,13 @@ def validate_config(config: TD3Config, env: Env | None = None,
     if config.action_dim is not None and config.action_dim != act_dim:
         _fail("action_dim", config.action_dim,
               f"{act_dim} (env.action_space shape ({act_dim},)) or None")
+    if config.privileged_critic:
+        if not has_critic_observation(env):
+            _fail("critic", config.critic,
+                  f"'symmetric' for {type(env).__name__}, which has no "
+                  "critic_observation / critic_observation_space; 'privileged' "
+                  "needs an env with both (agents/contract.py PrivilegedEnv)")
+        _space_dim(env.critic_observation_space(params), "critic_observation_space")
 
 
 def validate_chunk_steps(config: TD3Config, chunk_steps: int) -> None:
