@@ -5,7 +5,13 @@ glider to soar autonomously"). Pure functions: jit, vmap and grad apply througho
 
 from glider_jax.airframe import Airframe
 from glider_jax.cues import CUE_NAMES, CUE_UNITS, NUM_CUES
-from glider_jax.env import Box, EnvState, SoaringEnv, cue_mask_from_names
+from glider_jax.env import (
+    CRITIC_EXTRAS,
+    Box,
+    EnvState,
+    SoaringEnv,
+    cue_mask_from_names,
+)
 from glider_jax.env_params import EnvParams, make_env_params
 from glider_jax.flight import fly
 from glider_jax.state import FlightState
@@ -13,6 +19,7 @@ from glider_jax.trim import trim_glide
 from glider_jax.updraft import GaussianUpdraft, StillAir, UniformWind
 
 __all__ = [
+    "CRITIC_EXTRAS",
     "CUE_NAMES",
     "CUE_UNITS",
     "NUM_CUES",

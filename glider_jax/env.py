@@ -12,6 +12,13 @@ for one agent step (1 s) by the PI-feedforward controller. Reward (eq. 12): spec
 energy gain g (h_t - h_{t-1}) + (V_t^2 - V_{t-1}^2) / 2 in J/kg, V the airspeed.
 Terminated: h < 20 m, V < 6 m/s, V > 30 m/s or alpha > 14 deg (or a non-finite
 state); truncated at 100 s.
+
+For an asymmetric actor-critic (agents' ``TD3Config(critic="privileged")``) the env
+also gives a critic observation, used only in training: ``critic_observation(
+params, state)`` holds the 12 cues unmasked (observation units) and the extras
+chosen by ``SoaringEnv(critic_extras=...)`` (``CRITIC_EXTRAS``), with
+``critic_observation_space(params)``; ``step`` puts the one of the pre-reset state
+in ``info["final_critic_observation"]``. The actor's observation is untouched.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import numpy as np
 from flax import struct
 
 from glider_jax.closed_loop import hold_setpoints, zero_integral
+from glider_jax.controller import integral_limits
 from glider_jax.cues import (
     CUE,
     NUM_CUES,
@@ -92,18 +100,88 @@ def envelope_exceeded(params: EnvParams, altitude: jax.Array, airspeed: jax.Arra
             | (alpha > params.max_alpha))
 
 
+def _centre_ahead(params: EnvParams, state: EnvState) -> jax.Array:
+    """The updraft centre seen from the glider (2,), m: (ahead, to the right)
+    along the heading; zeros for a field without a centre (x_c, y_c)."""
+    field, f = params.updraft, state.flight
+    dtype = f.pos_ned.dtype
+    if not (hasattr(field, "x_c") and hasattr(field, "y_c")):
+        return jnp.zeros(2, dtype)
+    dx = jnp.asarray(field.x_c, dtype) - f.pos_ned[0]
+    dy = jnp.asarray(field.y_c, dtype) - f.pos_ned[1]
+    c, s = jnp.cos(f.euler[2]), jnp.sin(f.euler[2])
+    return jnp.stack([c * dx + s * dy, c * dy - s * dx])
+
+
+def _centre_reach(params: EnvParams) -> jax.Array:
+    """m: the bound of _centre_ahead for normalisation: 4 sqrt(spread), where a
+    Gaussian updraft has fallen below 1e-6 of w0 (1 m without a centre); farther
+    gliders exceed it."""
+    spread = getattr(params.updraft, "spread", None)
+    return jnp.asarray(1.0 if spread is None else 4.0 * jnp.sqrt(spread))
+
+
+def _altitude_bounds(params: EnvParams) -> tuple[jax.Array, jax.Array]:
+    """m: from the break altitude to the start's energy height plus what the
+    strongest updraft can add in one episode (g w_max per second)."""
+    w_max, _ = params.updraft.updraft_bounds()
+    g = params.airframe.gravity
+    top = (params.start_altitude + params.start_airspeed ** 2 / (2 * g)
+           + w_max * params.episode_steps * params.agent_step_s)
+    return jnp.asarray(params.min_altitude), jnp.asarray(top)
+
+
+#: What the critic observation may hold beyond the 12 unmasked cues, in this
+#: order: name -> (size, value(params, state), bounds(params) -> (low, high)).
+#: altitude (m); time_left, the fraction of the episode still to fly (1 - step /
+#: episode_steps; episodes truncate, so a state's value depends on it);
+#: centre, the updraft centre ahead / right of the glider (m, _centre_ahead);
+#: integral, the controller's (pitch, roll) integrals (rad s, within their
+#: anti-windup limits).
+CRITIC_EXTRAS: dict[str, tuple[int, Any, Any]] = {
+    "altitude": (1, lambda p, s: s.flight.altitude[None], _altitude_bounds),
+    "time_left": (1, lambda p, s: ((p.episode_steps - s.step)
+                                   / p.episode_steps)[None],
+                  lambda p: (jnp.zeros(()), jnp.ones(()))),
+    "centre": (2, _centre_ahead,
+               lambda p: (-_centre_reach(p), _centre_reach(p))),
+    "integral": (2, lambda p, s: s.integral,
+                 lambda p: (-jnp.stack(integral_limits(p.airframe)),
+                            jnp.stack(integral_limits(p.airframe)))),
+}
+#: The extras SoaringEnv gives the critic by default (measured in agents/README.md).
+DEFAULT_CRITIC_EXTRAS: tuple[str, ...] = ()
+
+
 class SoaringEnv:
-    """The paper's soaring task; see the module docstring for the contract."""
+    """The paper's soaring task; see the module docstring for the contract.
+
+    critic_extras: names from CRITIC_EXTRAS the critic observation holds after
+    the 12 unmasked cues (in CRITIC_EXTRAS' order, whatever the order given).
+    """
 
     num_actions = 2
 
-    # Stateless: every instance is the same environment, so caches keyed on it
-    # (compiled rollouts, lru_cache) are shared between instances.
+    def __init__(self, critic_extras: tuple[str, ...] = DEFAULT_CRITIC_EXTRAS):
+        unknown = [n for n in critic_extras if n not in CRITIC_EXTRAS]
+        if unknown or isinstance(critic_extras, str):
+            raise ValueError(
+                f"SoaringEnv critic_extras = {critic_extras!r} is invalid; allowed: "
+                f"a tuple of names from {', '.join(CRITIC_EXTRAS)}")
+        self.critic_extras = tuple(n for n in CRITIC_EXTRAS if n in critic_extras)
+
+    # Stateless beyond critic_extras: instances with the same extras are the same
+    # environment, so caches keyed on it (compiled rollouts, lru_cache) are shared
+    # between them.
     def __eq__(self, other: object) -> bool:
-        return type(other) is type(self)
+        return (type(other) is type(self)
+                and other.critic_extras == self.critic_extras)
 
     def __hash__(self) -> int:
-        return hash(type(self))
+        return hash((type(self), self.critic_extras))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(critic_extras={self.critic_extras!r})"
 
     @property
     def default_params(self) -> EnvParams:
@@ -117,6 +195,33 @@ class SoaringEnv:
         dtype = jnp.result_type(float)
         return Box(low=-jnp.ones(2, dtype), high=jnp.ones(2, dtype), shape=(2,),
                    dtype=dtype)
+
+    def critic_observation_space(self, params: EnvParams) -> Box:
+        """Bounds of critic_observation: the cues' observation bounds, then the
+        extras' (finite, for the critic's normalisation)."""
+        low, high = cue_bounds(params.airframe, params.updraft, params.max_airspeed)
+        lows, highs = [low], [high]
+        for name in self.critic_extras:
+            size, _, bounds = CRITIC_EXTRAS[name]
+            lo, hi = bounds(params)
+            lows.append(jnp.broadcast_to(lo, (size,)).astype(low.dtype))
+            highs.append(jnp.broadcast_to(hi, (size,)).astype(low.dtype))
+        low, high = jnp.concatenate(lows), jnp.concatenate(highs)
+        return Box(low=low, high=high, shape=low.shape, dtype=low.dtype)
+
+    def critic_observation(self, params: EnvParams | None, state: EnvState
+                           ) -> jax.Array:
+        """What a privileged critic sees of ``state``: the 12 live cues whatever
+        cue_mask says (observation units), then critic_extras."""
+        params = self.default_params if params is None else params
+        return self._critic_obs(params, state, self.cues(params, state))
+
+    def _critic_obs(self, params: EnvParams, state: EnvState, cues: jax.Array
+                    ) -> jax.Array:
+        live = scale_cues(cues)
+        parts = [live] + [CRITIC_EXTRAS[name][1](params, state).astype(live.dtype)
+                          for name in self.critic_extras]
+        return jnp.concatenate(parts)
 
     def observe(self, params: EnvParams, cues: jax.Array) -> jax.Array:
         """Live cue where cue_mask is set, cue_fixed elsewhere (obs units)."""
@@ -177,7 +282,9 @@ class SoaringEnv:
         obs_reset, state_reset = self.reset(key_reset, params)
         done = terminated | truncated
         info = dict(info, final_observation=obs, terminated=terminated,
-                    truncated=truncated)
+                    truncated=truncated,
+                    final_critic_observation=self._critic_obs(
+                        params, new_state, info["cues_si"]))
         state_out = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_reset,
                                  new_state)
         obs_out = jnp.where(done, obs_reset, obs)
