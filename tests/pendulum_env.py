@@ -105,3 +105,32 @@ class PendulumEnv:
         s = jax.tree.map(lambda a, b: jnp.where(done, a, b), s_r, s)
         obs_new = jnp.where(done, obs_r, obs)
         return obs_new, s, reward, term, trunc, {"final_observation": obs}
+
+
+class PrivilegedPendulumEnv(PendulumEnv):
+    """PendulumEnv whose critic may see the true state (agents' PrivilegedEnv).
+
+    critic_observation (3,) = (th wrapped to [-pi, pi) rad, thdot rad/s, fraction
+    of the episode left); ``step`` adds info["final_critic_observation"]. The
+    actor's observation is PendulumEnv's.
+    """
+
+    def critic_observation_space(self, params: PendulumParams) -> Box:
+        high = jnp.array([jnp.pi, params.max_speed, 1.0], jnp.float32)
+        return Box(-high.at[2].set(0.0), high, (3,))
+
+    def critic_observation(self, params: PendulumParams, state: PendulumState):
+        left = 1.0 - state.t / params.max_steps_in_episode
+        return jnp.stack([_angle_normalize(state.th), state.thdot, left]
+                         ).astype(jnp.float32)
+
+    def step(self, key, state: PendulumState, action: jax.Array, params):
+        """PendulumEnv.step plus the critic observation before the reset."""
+        k_step, k_reset = jax.random.split(key)
+        obs, s, reward, term, trunc, _ = self.step_env(k_step, state, action, params)
+        obs_r, s_r = self.reset(k_reset, params)
+        done = term | trunc
+        s_out = jax.tree.map(lambda a, b: jnp.where(done, a, b), s_r, s)
+        info = {"final_observation": obs,
+                "final_critic_observation": self.critic_observation(params, s)}
+        return jnp.where(done, obs_r, obs), s_out, reward, term, trunc, info
