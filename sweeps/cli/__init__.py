@@ -21,9 +21,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from sweeps.distributed import add_options
+
     parser = _Parser(prog="glider-sweep", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--distributed", action="store_true",
-                        help="call jax.distributed.initialize() (multi-host runs)")
+    add_options(parser)  # --distributed --coordinator --num-processes --process-id
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     paper = sub.add_parser("paper", help="the paper's study S0-S4")
     paper.add_argument("--preset", default=None,
@@ -53,17 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sweeps.distributed import use_all_cpu_cores
-
-    use_all_cpu_cores()
     args = build_parser().parse_args(argv)
+    from sweeps.distributed import start
     from sweeps.storage.rundir import UsageError
 
     try:
-        if args.distributed:
-            from sweeps.distributed import initialize_multihost
-
-            initialize_multihost()
+        start(args)  # CPU devices, and jax.distributed with --distributed
         if args.command == "paper":
             from sweeps.cli.paper import cmd_paper
 
