@@ -4,6 +4,11 @@ Layout of a checkpoint directory:
   state/          orbax StandardCheckpointer tree (the TrainState batch)
   td3_meta.json   config fingerprint, batch shape, dims, whether the buffer is in;
                   written last, so a directory without it is partial.
+
+Multi-host (jax.distributed): every process calls save_checkpoint with the same
+global batch and path; orbax writes each process's shards, process 0 the
+directory and the metadata, with barriers between. restore_checkpoint with a
+global sharding reads each process's shards.
 """
 
 from __future__ import annotations
@@ -29,6 +34,23 @@ class CheckpointError(ValueError):
     """A checkpoint that is partial, corrupt or from another configuration."""
 
 
+def _host(x) -> np.ndarray:
+    """x on the host, gathered from every process where it spans several."""
+    if isinstance(x, jax.Array) and not x.is_fully_addressable:
+        from jax.experimental import multihost_utils
+
+        return multihost_utils.process_allgather(x, tiled=True)
+    return np.asarray(x)
+
+
+def _sync(name: str) -> None:
+    """A barrier of all processes of a multi-host run; nothing in one process."""
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        multihost_utils.sync_global_devices(name)
+
+
 def _meta(state: TrainState, config: TD3Config, include_buffer: bool,
           extra: dict | None) -> dict:
     return {
@@ -38,7 +60,7 @@ def _meta(state: TrainState, config: TD3Config, include_buffer: bool,
         "obs_dim": int(state.obs.shape[-1]),
         "action_dim": int(state.scaling.act_low.shape[-1]),
         "include_buffer": include_buffer,
-        "step": int(np.max(np.asarray(state.step))),
+        "step": int(np.max(_host(state.step))),
         "extra": extra or {},
     }
 
@@ -55,13 +77,19 @@ def save_checkpoint(path: str | os.PathLike, state: TrainState, config: TD3Confi
         raise FileExistsError(f"refusing to overwrite existing checkpoint {path}")
     meta = _meta(state, config, include_buffer, extra)
     tree = state if include_buffer else state.replace(buffer=None)
-    path.mkdir(parents=True)
+    _sync(f"checkpoint {path}: checked")  # all looked before process 0 makes it
+    main = jax.process_index() == 0
+    if main:
+        path.mkdir(parents=True)
+    _sync(f"checkpoint {path}: made")
     with ocp.StandardCheckpointer() as ckptr:
         ckptr.save(path / "state", tree)
         ckptr.wait_until_finished()
-    tmp = path / (META + ".tmp")
-    tmp.write_text(json.dumps(meta, indent=1, sort_keys=True))
-    os.replace(tmp, path / META)
+    if main:
+        tmp = path / (META + ".tmp")
+        tmp.write_text(json.dumps(meta, indent=1, sort_keys=True))
+        os.replace(tmp, path / META)
+    _sync(f"checkpoint {path}: written")
     return path
 
 
@@ -111,8 +139,8 @@ def restore_checkpoint(path: str | os.PathLike, config: TD3Config, env: Env,
 
     config must equal the saved one (fingerprint), env gives the shapes
     (env_params defaults to env.default_params). sharding: a jax Sharding for
-    every leaf (default: the first device). Without a saved buffer, the buffer
-    comes back empty.
+    every leaf (default: this process's first device). Without a saved buffer,
+    the buffer comes back empty.
     """
     path = Path(path).absolute()
     meta = read_meta(path)
@@ -120,7 +148,7 @@ def restore_checkpoint(path: str | os.PathLike, config: TD3Config, env: Env,
     params = env.default_params if env_params is None else env_params
     batch = tuple(meta["batch_shape"])
     like = abstract_state(config, env, params, batch)
-    sharding = sharding or jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    sharding = sharding or jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
     with_sharding = lambda x: jax.ShapeDtypeStruct(  # noqa: E731
         x.shape, x.dtype, sharding=sharding)
     like = jax.tree.map(with_sharding, like)
