@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 import agents
-from sweeps.storage.atomic import atomic_path
+from sweeps.distributed import is_main
+from sweeps.storage.atomic import atomic_path, collective_path
 
 CHECKPOINTS = "checkpoints"
 METRICS = "train_metrics"
@@ -44,23 +45,34 @@ def chunk_path(folder: Path, k: int) -> Path:
 
 
 def remove_stale(folder: Path) -> None:
-    """Remove the temporary folders a killed attempt left in ``folder``."""
+    """Remove the temporary folders a killed attempt left in ``folder``
+    (process 0; sync before looking at the folder on the others)."""
+    if not is_main():
+        return
     for stale in folder.glob(".chunk_*") if folder.is_dir() else ():
         shutil.rmtree(stale, ignore_errors=True)
 
 
 def save_chunk(folder: Path, k: int, state, config: agents.TD3Config,
                keep: int = 2) -> None:
-    """Checkpoint the batch after chunk k; keep only the newest ``keep``."""
+    """Checkpoint the batch after chunk k; keep only the newest ``keep``.
+
+    Collective: every process saves its shards (orbax), process 0 the rest.
+    """
     folder.mkdir(exist_ok=True)
-    with atomic_path(chunk_path(folder, k)) as tmp:
+    with collective_path(chunk_path(folder, k)) as tmp:
         agents.save_checkpoint(tmp, state, config, extra={"chunk": k})
+    if not is_main():
+        return
     for old in complete_chunks(folder)[:-keep]:
         shutil.rmtree(chunk_path(folder, old))
 
 
 def save_metrics(run_path: Path, k: int, metrics) -> None:
-    """Chunk k's training metrics, (agents, blocks) arrays, as one npz."""
+    """Chunk k's training metrics, (agents, blocks) host arrays, as one npz
+    (process 0)."""
+    if not is_main():
+        return
     out = run_path / METRICS
     out.mkdir(exist_ok=True)
     with atomic_path(out / f"{_name(k)}.npz") as tmp:

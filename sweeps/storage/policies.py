@@ -17,8 +17,9 @@ import orbax.checkpoint as ocp
 import agents
 from agents.checkpoint import abstract_state
 from glider_jax import SoaringEnv
+from sweeps.distributed import is_main, sync
 from sweeps.spec import AgentSpec, StudySpec
-from sweeps.storage.atomic import atomic_path, atomic_write_text
+from sweeps.storage.atomic import atomic_write_text, collective_path
 from sweeps.storage.rundir import UsageError
 
 META = "agents.json"
@@ -29,17 +30,21 @@ def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
     """Write the policies of a trained batch to a new folder ``path``.
 
     ``selection``: per-agent lists (kept_chunk, validation_R) kept beside them.
+    Collective over several processes: all call it with the same policies.
     """
     if path.exists():
         raise FileExistsError(f"refusing to overwrite {path}")
     meta = {"spec": spec.to_dict(), "config": config.to_dict(),
             "agents": [a.__dict__ for a in table], "selection": selection}
-    with atomic_path(path) as tmp:
-        tmp.mkdir(parents=True)
+    with collective_path(path) as tmp:
+        if is_main():
+            tmp.mkdir(parents=True)
+        sync(f"policies {path}: folder made")
         with ocp.StandardCheckpointer() as ckptr:
             ckptr.save(tmp.absolute() / "policy", agents.policy_of(state))
             ckptr.wait_until_finished()
-        atomic_write_text(tmp / META, json.dumps(meta, indent=1))
+        if is_main():
+            atomic_write_text(tmp / META, json.dumps(meta, indent=1))
 
 
 def read_selection(path: Path) -> dict | None:
@@ -72,7 +77,8 @@ def load_policies(path: Path, config_of: Callable[[StudySpec], agents.TD3Config]
     env = SoaringEnv()
     like = agents.policy_of(abstract_state(config, env, env.default_params,
                                            (len(table),)))
-    sharding = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    # Whole on this process's first device (each process of a run reads it all).
+    sharding = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
     like = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype,
                                                        sharding=sharding), like)
     with ocp.StandardCheckpointer() as ckptr:

@@ -18,15 +18,21 @@ class Progress:
 
     The ETA extrapolates the mean time per unit since the first update, so the
     first (compiling) chunk does not distort it once a second has been timed.
+    Over several processes only process 0 draws it (the default stream).
     """
 
     def __init__(self, total: int, label: str, stream=None, width: int = 30):
+        from sweeps.distributed import is_main
+
         self.total, self.label, self.width = max(total, 1), label, width
-        self.stream = sys.stderr if stream is None else stream
+        self.stream = stream if stream is not None else (
+            sys.stderr if is_main() else None)
         self.start = time.perf_counter()
         self.first: tuple[float, int] | None = None
 
     def update(self, done: int, note: str = "") -> None:
+        if self.stream is None:  # not process 0
+            return
         now = time.perf_counter()
         if self.first is None:
             self.first = (now, done)

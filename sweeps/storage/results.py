@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sweeps.distributed import is_main
 from sweeps.storage.atomic import atomic_path, atomic_write_text
 
 COLUMNS = (
@@ -22,7 +23,10 @@ COLUMNS = (
 def write_csv(path: Path, rows: list[dict], columns=COLUMNS,
               overwrite: bool = False) -> None:
     """Write rows atomically; refuses to replace an existing file unless told
-    (a resumed stage rewrites what its interrupted attempt left)."""
+    (a resumed stage rewrites what its interrupted attempt left). Process 0
+    writes; the others return."""
+    if not is_main():
+        return
     if path.exists() and not overwrite:
         raise FileExistsError(f"refusing to overwrite {path}")
     buf = io.StringIO()
@@ -53,6 +57,8 @@ def read_csv(path: Path) -> list[dict]:
 
 
 def write_json(path: Path, obj) -> None:
+    if not is_main():
+        return
     atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=True,
                                        default=_jsonable))
 
@@ -66,5 +72,7 @@ def _jsonable(x):
 
 
 def write_npz(path: Path, **arrays) -> None:
+    if not is_main():
+        return
     with atomic_path(path) as tmp:
         np.savez_compressed(tmp, **arrays)

@@ -15,6 +15,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from sweeps.distributed import is_main, sync
 from sweeps.storage.atomic import atomic_write_text
 
 MANIFEST = "manifest.json"
@@ -58,7 +59,9 @@ class RunDir:
         if path.exists():
             raise UsageError(f"output folder {path} already exists; choose a new "
                              "--out, or continue it with --resume")
-        path.mkdir(parents=True)
+        sync(f"run folder {path}: checked")  # every process looked before any made it
+        if is_main():
+            path.mkdir(parents=True)
         manifest = {
             "command": command, "spec": spec, "versions": versions(),
             "git_revision": git_revision(), "created": time.time(),
@@ -66,6 +69,7 @@ class RunDir:
         }
         run = cls(path, manifest)
         run.save()
+        sync(f"run folder {path}: made")
         return run
 
     @staticmethod
@@ -95,9 +99,13 @@ class RunDir:
                 f"{path} was made by '{manifest.get('command')}' with preset "
                 f"{manifest.get('spec', {}).get('preset')!r}; resume it with the "
                 "same command and preset")
+        sync(f"run folder {path}: read")  # by every process, before 0 writes to it
         return cls(path, manifest)
 
     def save(self) -> None:
+        """Write the manifest (process 0; the others keep theirs in memory)."""
+        if not is_main():
+            return
         atomic_write_text(self.path / MANIFEST,
                           json.dumps(self.manifest, indent=1, sort_keys=True))
 
