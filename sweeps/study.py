@@ -8,6 +8,9 @@
 - figures and report (analysis).
 
 Each stage is recorded in the manifest when finished, so a resumed run redoes none.
+Over several processes (sweeps.distributed) every process runs every stage that
+computes, process 0 alone writes the files and draws the figures and the report,
+and all meet at a barrier after each stage.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import jax
 import numpy as np
 
 from sweeps.analysis import aggregate, figures, report
+from sweeps.distributed import is_main, is_multiprocess, sync
 from sweeps.spec import EVAL_STARTS, StudySpec
 from sweeps.stages import select
 from sweeps.stages.fly import fly, rows, trajectories
@@ -39,12 +43,14 @@ def run_paper(run: RunDir, spec: StudySpec,
               on_chunk: Callable[[int], None] | None = None) -> None:
     """Run (or continue) every stage of the study in ``run``'s folder."""
     run.manifest["devices"] = [str(d) for d in jax.devices()]
+    if is_multiprocess():
+        run.manifest["processes"] = jax.process_count()
     run.save()
     _stage(run, "train", lambda: _train(run, spec, on_chunk))
     _stage(run, "evaluate", lambda: _evaluate(run, spec))
     _stage(run, "optimum", lambda: _optimum(run, spec))
-    _stage(run, "figures", lambda: figures.make_all(Path(run.path)))
-    _stage(run, "report", lambda: report.write_report(Path(run.path)))
+    _stage(run, "figures", lambda: is_main() and figures.make_all(Path(run.path)))
+    _stage(run, "report", lambda: is_main() and report.write_report(Path(run.path)))
 
 
 def _stage(run: RunDir, name: str, do: Callable[[], object]) -> None:
@@ -54,6 +60,7 @@ def _stage(run: RunDir, name: str, do: Callable[[], object]) -> None:
     t0 = time.perf_counter()
     do()
     run.finish(name, time.perf_counter() - t0)
+    sync(f"stage {name}")  # its files are written before any process reads them
 
 
 def _train(run: RunDir, spec: StudySpec, on_chunk) -> None:

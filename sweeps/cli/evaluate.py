@@ -8,6 +8,7 @@ from pathlib import Path
 import jax
 
 from glider_jax import CUE_NAMES, GaussianUpdraft
+from sweeps.distributed import is_main
 from sweeps.spec import EVAL_STARTS, cue_label, eval_params
 from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
 from sweeps.stages.train import td3_config
@@ -83,5 +84,6 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
             batch.add(a, p, **flight_labels("evaluate", cue_label(live, explicit=True),
                                             s, start))
     flown = fly(policy, batch, jax.random.PRNGKey(spec.seed))
-    write_csv(args.out, rows(batch, flown, table))
-    print(f"wrote {len(batch)} rollouts to {args.out}")
+    write_csv(args.out, rows(batch, flown, table))  # process 0 writes
+    if is_main():
+        print(f"wrote {len(batch)} rollouts to {args.out}")

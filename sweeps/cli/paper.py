@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from sweeps.distributed import is_main
 from sweeps.spec import StudySpec, preset
 from sweeps.storage.rundir import RunDir, UsageError
 from sweeps.study import run_paper
@@ -44,6 +45,8 @@ def cmd_paper(args: argparse.Namespace) -> None:
     else:
         run = RunDir.create(args.out or _default_out(spec.preset), command,
                             spec.to_dict())
-    print(f"run folder: {run.path}", file=sys.stderr)
+    if is_main():
+        print(f"run folder: {run.path}", file=sys.stderr)
     run_paper(run, spec)
-    print(f"done: {run.path / 'report.md'}", file=sys.stderr)
+    if is_main():
+        print(f"done: {run.path / 'report.md'}", file=sys.stderr)

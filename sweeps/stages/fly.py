@@ -16,7 +16,7 @@ import agents
 from agents.evaluate import batched_rollouts
 from glider_jax import CUE_NAMES, SoaringEnv
 from glider_jax.sharding import shard_batch, stack_trees
-from sweeps.distributed import AGENT_AXIS, agent_mesh
+from sweeps.distributed import AGENT_AXIS, addressable, agent_mesh, to_host
 from sweeps.spec import AgentSpec, cue_label
 from sweeps.storage.progress import Progress
 
@@ -74,7 +74,7 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
     env = env or SoaringEnv()
     flyer = batched_rollouts(env, episode_steps, True)
     mesh = agent_mesh(block)
-    pol_all = agents.policy_of(policy)
+    pol_all = addressable(agents.policy_of(policy))
     n = len(batch)
     keys = jax.random.split(key, n)
     bar = Progress(-(-n // block), label)
@@ -85,8 +85,8 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
         chunk = (jax.tree.map(lambda x, i=idx: x[i], pol_all),
                  stack_trees(batch.params[lo:hi]), keys[lo:hi])
         ret, traj = flyer(*shard_batch(_pad(chunk, block), mesh, AGENT_AXIS))
-        parts.append(jax.tree.map(lambda x, m=hi - lo: np.asarray(x[:m]),
-                                  (ret, traj)))
+        parts.append(jax.tree.map(lambda x, m=hi - lo: x[:m],
+                                  to_host((ret, traj))))
         bar.update(b + 1, f"{hi}/{n} rollouts")
     ret, traj = jax.tree.map(lambda *xs: np.concatenate(xs), *parts)
     return {"R": ret, "trajectory": traj}

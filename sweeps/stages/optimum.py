@@ -76,21 +76,23 @@ def run_optimum(out_dir: Path, *, restarts: int = 64, iterations: int | None = N
 
     from glider_jax import make_env_params
     from pilots.optimum import optimise_starts
+    from sweeps.distributed import is_main, to_host
 
     params = [make_env_params(start_x=x, start_y=y) for x, y in starts]
     t0 = time.perf_counter()
     result = optimise_starts(params, jax.random.PRNGKey(key_seed), restarts=restarts,
                              iterations=iterations, fine_iterations=fine_iterations,
                              **settings)
-    result = jax.device_get(result)
+    result = to_host(result)  # gathered when the starts span several processes
     seconds = time.perf_counter() - t0
     rows = _result_rows(result, starts)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    _save_trajectories(out_dir / TRAJECTORIES_NAME, result, starts)
-    with csv_path.open("x", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
+    if is_main():  # process 0 writes
+        out_dir.mkdir(parents=True, exist_ok=True)
+        _save_trajectories(out_dir / TRAJECTORIES_NAME, result, starts)
+        with csv_path.open("x", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
     for row in rows:
         row["seconds"] = seconds
     return rows

@@ -21,6 +21,7 @@ import jax
 import numpy as np
 
 import agents
+from sweeps.distributed import is_main, to_host
 from sweeps.spec import AgentSpec, StudySpec, eval_params
 from sweeps.stages.fly import RolloutBatch, fly
 from sweeps.storage.atomic import atomic_path
@@ -69,10 +70,13 @@ def _file(run_path: Path, chunk: int) -> Path:
 
 def save_snapshot(run_path: Path, chunk: int, state, validator: Validator
                   ) -> np.ndarray:
-    """Validate the policies after ``chunk`` and save them with their R."""
+    """Validate the policies after ``chunk`` and save them with their R (every
+    process flies and gathers; process 0 writes)."""
     policy = agents.policy_of(state)
     returns = validator.returns(policy)
-    leaves = [np.asarray(x) for x in jax.tree.leaves(policy)]
+    leaves = to_host(jax.tree.leaves(policy))
+    if not is_main():
+        return returns
     path = _file(run_path, chunk)
     path.parent.mkdir(exist_ok=True)
     with atomic_path(path) as tmp:

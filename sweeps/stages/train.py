@@ -16,7 +16,7 @@ import numpy as np
 import agents
 from glider_jax import SoaringEnv
 from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
-from sweeps.distributed import AGENT_AXIS, agent_mesh
+from sweeps.distributed import AGENT_AXIS, agent_mesh, sync, to_host
 from sweeps.spec import AgentSpec, StudySpec, eval_params
 from sweeps.storage import checkpoints
 from sweeps.storage.progress import Progress
@@ -120,6 +120,7 @@ def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
     """
     folder = run_path / checkpoints.CHECKPOINTS
     checkpoints.remove_stale(folder)
+    sync("train: stale checkpoints removed")  # then every process sees the same
     done = checkpoints.complete_chunks(folder)
     start = done[-1] + 1 if done else 0
     state = (trainer.restore(checkpoints.chunk_path(folder, done[-1])) if done
@@ -132,11 +133,12 @@ def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
         state, metrics = trainer.chunk(state)
         jax.block_until_ready(state)
         first_seconds = first_seconds or time.perf_counter() - t0
+        metrics = to_host(metrics)  # gathered from every process
         checkpoints.save_metrics(run_path, k, metrics)
         if snapshot is not None:
             snapshot(k, state)
         checkpoints.save_chunk(folder, k, state, trainer.config)
-        ret = np.nanmean(np.asarray(metrics["mean_return"])[:, -1])
+        ret = np.nanmean(metrics["mean_return"][:, -1])
         bar.update(k + 1, f"mean R {ret:7.0f} J/kg")
         if on_chunk is not None:
             on_chunk(k)
