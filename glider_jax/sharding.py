@@ -72,12 +72,27 @@ def batch_mesh(devices=None, axis_name: str = BATCH_AXIS) -> Mesh:
     return Mesh(np.asarray(devices), (axis_name,))
 
 
+def _interleave_processes(devices: list) -> list:
+    """Devices ordered first device of each process, then second, ...: a prefix
+    then spreads over the processes (the order is unchanged within one)."""
+    seen: dict[int, int] = {}
+    rank = []
+    for d in devices:
+        p = getattr(d, "process_index", 0)
+        rank.append((seen.get(p, 0), p))
+        seen[p] = seen.get(p, 0) + 1
+    return [d for _, d in sorted(zip(rank, devices, strict=True),
+                                 key=lambda rd: rd[0])]
+
+
 def dividing_mesh(n: int, axis_name: str = BATCH_AXIS, devices=None) -> Mesh:
     """A 1-D mesh over the most of ``devices`` (default: every global device, all
-    hosts included) whose count divides a batch of ``n``, so no padding is needed."""
+    hosts included) whose count divides a batch of ``n``, so no padding is needed.
+    Over several processes the devices are taken in turn from each, so that a mesh
+    of fewer than all of them still spans every process it can."""
     devices = jax.devices() if devices is None else list(devices)
     count = max(d for d in range(1, len(devices) + 1) if n % d == 0)
-    return batch_mesh(devices[:count], axis_name)
+    return batch_mesh(_interleave_processes(devices)[:count], axis_name)
 
 
 def batch_sharding(mesh: Mesh, axis_name: str = BATCH_AXIS) -> NamedSharding:

@@ -199,5 +199,17 @@ def shared_pid() -> int:
 
 def agent_mesh(n_agents: int):
     """A 1-D mesh named 'agents' over the most devices that divide ``n_agents``
-    (all global devices when the run spans several hosts)."""
-    return dividing_mesh(n_agents, AGENT_AXIS)
+    (all global devices when the run spans several hosts). Over several
+    processes every one must hold a device of it (a process outside a mesh
+    cannot gather its arrays): UsageError otherwise."""
+    mesh = dividing_mesh(n_agents, AGENT_AXIS)
+    if is_multiprocess():
+        held = {d.process_index for d in mesh.devices.flat}
+        if len(held) < jax.process_count():
+            raise _usage(
+                f"{n_agents} agents split evenly over {mesh.size} of the run's "
+                f"{jax.device_count()} devices, which leaves "
+                f"{jax.process_count() - len(held)} of its {jax.process_count()} "
+                "processes without one; allowed: 1, 2 or 4 processes, or more "
+                "devices per process")
+    return mesh

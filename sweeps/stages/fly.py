@@ -16,7 +16,13 @@ import agents
 from agents.evaluate import batched_rollouts
 from glider_jax import CUE_NAMES, SoaringEnv
 from glider_jax.sharding import shard_batch, stack_trees
-from sweeps.distributed import AGENT_AXIS, addressable, agent_mesh, to_host
+from sweeps.distributed import (
+    AGENT_AXIS,
+    addressable,
+    agent_mesh,
+    is_multiprocess,
+    to_host,
+)
 from sweeps.spec import AgentSpec, cue_label
 from sweeps.storage.progress import Progress
 
@@ -73,6 +79,8 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
     """
     env = env or SoaringEnv()
     flyer = batched_rollouts(env, episode_steps, True)
+    if is_multiprocess():  # a block over every device, so over every process
+        block = -(-block // jax.device_count()) * jax.device_count()
     mesh = agent_mesh(block)
     pol_all = addressable(agents.policy_of(policy))
     n = len(batch)
