@@ -14,10 +14,11 @@ def cmd_optimum(args: argparse.Namespace) -> None:
     if (args.out / "optimum.csv").exists():
         raise UsageError(f"{args.out / 'optimum.csv'} already exists; choose a new "
                          "--out")
+    from sweeps.distributed import is_main
     from sweeps.stages.optimum import run_optimum
 
     args.out.mkdir(parents=True, exist_ok=True)
     rows = run_optimum(args.out, restarts=args.restarts)
-    for row in rows:
+    for row in rows if is_main() else ():
         print(f"start ({row['start_x']:6.1f}, {row['start_y']:6.1f})  "
               f"R {row['R']:7.0f} J/kg")
