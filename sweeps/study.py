@@ -56,8 +56,10 @@ def run_paper(run: RunDir, spec: StudySpec,
     _stage(run, "evaluate", lambda: _evaluate(run, spec))
     _stage(run, "optimum", lambda: _optimum(run, spec))
     _stage(run, "figures", lambda: is_main() and figures.make_all(Path(run.path)))
-    if spec.preset != "tiny":  # tens of seconds of drawing: not in the quick tests
-        _stage(run, "animation", lambda: is_main() and _animation(run, spec))
+    # Tens of seconds of drawing: not in the quick tests; one process flies it, so
+    # not in a multi-process run (its flights would need every process).
+    if spec.preset != "tiny" and not is_multiprocess():
+        _stage(run, "animation", lambda: _animation(run, spec))
     _stage(run, "report", lambda: is_main() and report.write_report(Path(run.path)))
 
 
