@@ -7,6 +7,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from flax import struct
 from test_td3_helpers import tiny_config
 
@@ -38,12 +39,11 @@ def test_make_env_params_accepts_a_field_without_validate():
 
 
 def test_a_field_without_wind_is_refused_by_name():
-    import pytest
-
     with pytest.raises(ValueError, match="EnvParams.updraft = int has no wind_ned"):
         make_env_params(updraft=3)
 
 
+@pytest.mark.slow
 def test_evaluate_batch_flies_a_custom_field():
     """Two starts stacked (batch (2,)) in TwoThermals: returns equal those of
     each start flown alone, and differ from the paper's field."""

@@ -128,6 +128,7 @@ def test_dryden_std_and_correlation_length_over_a_long_flight(intensity):
         assert measured == pytest.approx(expected, rel=0.10), axis
 
 
+@pytest.mark.slow
 def test_each_field_vmaps_and_makes_valid_params():
     """A batch of three of each field in one vmapped call; each makes valid
     EnvParams with finite observation bounds (the flights: test_thermals_sum...)."""
