@@ -128,7 +128,10 @@ def start(args: argparse.Namespace) -> None:
         return
     coordinator, n, pid = _check(args)
     _use_cpu_cores_distributed()
-    jax.distributed.initialize(coordinator, n, pid)
+    try:
+        jax.distributed.initialize(coordinator, n, pid)
+    except ValueError as err:  # settings the cluster manager left out or bad
+        raise _usage(f"--distributed: {err}") from err
 
 
 def is_multiprocess() -> bool:
