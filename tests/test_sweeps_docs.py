@@ -15,7 +15,9 @@ CITATION = re.compile(r"(docs/[\w/-]+\.md)(?:, ([A-Za-z0-9][\w -]*))?")
 def test_no_citation_of_missing_notes():
     for path in SOURCES:
         text = path.read_text()
-        for name in ("STUDY.md", "AIRFRAME.md", "AIR.md", "shared/"):
+        # the reference notes' names, spelled so this file does not cite them
+        notes = [f"{n}.md" for n in ("STUDY", "AIRFRAME", "AIR")]
+        for name in [*notes, "shared" + "/"]:
             assert name not in text, f"{path.relative_to(ROOT)} cites {name}"
 
 
