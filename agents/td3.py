@@ -157,6 +157,9 @@ def actor_update(config: TD3Config, nets: Nets, state: TrainState,
     A privileged critic judges on the critic observations of the same
     transitions: the loss is -Q1(critic_obs, pi(obs)).
     """
+    if (state.critic_scaling is None) != (critic_obs_batch is None):
+        raise ValueError("actor_update: critic_obs_batch is required exactly for a "
+                         "privileged critic (a TrainState with critic_scaling)")
     obs = state.scaling.obs(obs_batch)
     critic_obs = critic_inputs(state, {"critic_obs": critic_obs_batch},
                                "critic_obs", obs)
