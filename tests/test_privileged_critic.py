@@ -232,7 +232,9 @@ def test_actor_sees_only_its_cues_through_soaring_env():
     crit_b = env.critic_observation(params, b)
     assert not np.allclose(crit_a, crit_b)
     np.testing.assert_array_equal(crit_a[:NUM_CUES], scale_cues(cues_a))
-    assert state.critic_scaling.obs_offset.shape == (NUM_CUES,)
+    # by default the critic also sees the altitude (glider_jax.env)
+    assert state.critic_scaling.obs_offset.shape == (NUM_CUES + 1,)
+    np.testing.assert_allclose(crit_a[NUM_CUES:], [100.0])
 
 
 def test_soaring_critic_observation_space_and_final_critic_obs():
