@@ -43,7 +43,10 @@ class TD3Config:
     else stay float32), critic ("symmetric": the critics see the actor's
     observation; "privileged": they see the env's critic observation, an
     asymmetric actor-critic after Pinto et al. 2018, see agents/contract.py;
-    the actor, and so the flying policy, still sees only its observation).
+    the actor, and so the flying policy, still sees only its observation),
+    lr_final_fraction (None: a constant learning rate; a number in (0, 1]: the
+    rate falls linearly over the updates from learning_rate to this fraction of
+    it, optax.linear_schedule).
     """
 
     learning_rate: float = 3e-4
@@ -66,6 +69,7 @@ class TD3Config:
     log_interval: int = _static(1000)
     matmul_dtype: str = _static("float32")
     critic: str = _static("symmetric")
+    lr_final_fraction: float | None = _static(None)
 
     @property
     def warmup_steps(self) -> int:
@@ -107,7 +111,7 @@ class TD3Config:
 
 
 #: Fields added later -> the value every config saved before them had.
-_ADDED_LATER: dict[str, Any] = {"critic": "symmetric"}
+_ADDED_LATER: dict[str, Any] = {"critic": "symmetric", "lr_final_fraction": None}
 
 
 def stack_configs(configs: list[TD3Config]) -> TD3Config:

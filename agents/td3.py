@@ -52,8 +52,18 @@ class Nets:
         self.actor = Actor(config.actor_hidden, action_dim, dt)
         self.critic = TwinCritic(config.critic_hidden, dt)
         self.q1 = Critic(config.critic_hidden, dt)
-        self.actor_tx = optax.adam(config.learning_rate)
-        self.critic_tx = optax.adam(config.learning_rate)
+        critic_updates = max(config.total_steps - config.warmup_steps, 1)
+        self.actor_tx = optax.adam(_rate(config, critic_updates // config.policy_delay))
+        self.critic_tx = optax.adam(_rate(config, critic_updates))
+
+
+def _rate(config: TD3Config, updates: int):
+    """The Adam step size: constant, or falling linearly over ``updates``."""
+    if config.lr_final_fraction is None:
+        return config.learning_rate
+    return optax.linear_schedule(
+        config.learning_rate, config.learning_rate * config.lr_final_fraction,
+        max(updates, 1))
 
 
 def raw_key(key: jax.Array) -> jax.Array:

@@ -57,6 +57,10 @@ def _check_int(name: str, value: Any, lo: int, hi: float | None = None) -> None:
 
 
 def _check_static(c: TD3Config) -> None:
+    fraction = c.lr_final_fraction
+    if fraction is not None and (isinstance(fraction, bool) or not isinstance(
+            fraction, int | float) or not 0.0 < fraction <= 1.0):
+        _fail("lr_final_fraction", fraction, "None or a number in (0, 1]")
     _check_int("total_steps", c.total_steps, 1)
     _check_int("batch_size", c.batch_size, 1)
     _check_int("buffer_size", c.buffer_size, 1)
