@@ -251,7 +251,14 @@ class SoaringEnv:
         return self.observe(params, self.cues(params, state)), state
 
     def step_env(self, key, state: EnvState, action, params: EnvParams | None = None):
-        """One agent step without auto-reset: (obs, state, r, term, trunc, info)."""
+        """One agent step without auto-reset: (obs, state, r, term, trunc, info).
+
+        The raw step that serves gradients: it always integrates the flight, so
+        after a step that returned ``terminated`` or ``truncated`` the caller
+        decides (``step`` resets; agents.acting stops counting the episode's
+        rewards). Stepping on past an ended episode keeps flying it (the state
+        is not frozen), and its rewards mean nothing for the episode's R.
+        """
         params = self.default_params if params is None else params.validate()
         dtype = state.flight.pos_ned.dtype
         action = jnp.clip(jnp.asarray(action, dtype), -1.0, 1.0)
