@@ -5,4 +5,18 @@ Rooms, in the order of the flow: cli/ (the command line) -> study.py (the stages
 in order) -> stages/ (train, fly, mask, select, optimum, pilot) -> storage/ (what a
 run keeps on disk); analysis/ reads the results back. spec.py says what is
 trained and flown; distributed.py spreads the agents over the devices.
+
+For Python: ``sweeps.load_agents(run_dir)`` -> (policy batch, agent table) and
+``sweeps.flight_params(table, start, **env_fields)`` (each agent's own cues).
 """
+
+__all__ = ["flight_params", "load_agents"]
+
+
+def __getattr__(name: str):
+    """load_agents and flight_params, imported on first use (they pull in JAX)."""
+    if name in __all__:
+        from sweeps import saved
+
+        return getattr(saved, name)
+    raise AttributeError(f"module 'sweeps' has no attribute {name!r}")

@@ -28,6 +28,8 @@ S4_COMBOS: tuple[tuple[str, ...], ...] = (
     ("tau",), ("a_w",), ("tau", "p"), ("tau", "theta"), ("tau", "V_w"),
     ("tau", "a_w"), ("a_w", "V_a"), ("a_w", "q"), ("a_w", "roll"),
 )
+#: The critics a study may train (agents.TD3Config.critic).
+CRITICS: tuple[str, ...] = ("privileged", "symmetric")
 #: The five candidate fixed values of a held cue (paper section 3.1).
 FIXED_CHOICES: tuple[str, ...] = ("max", "min", "median", "mean", "zero")
 ALL_CUES: tuple[str, ...] = CUE_NAMES
@@ -114,12 +116,24 @@ class StudySpec:
     optimum_iterations: int | None = None
     optimum_fine_iterations: int | None = None
     train_heading_spread_deg: float = 0.0
+    #: The critics' observation (agents.TD3Config.critic): "privileged" (the
+    #: 12 cues unmasked and the altitude, glider_jax.SoaringEnv.critic_observation)
+    #: or "symmetric" (the actor's own cues, as in the paper).
+    critic: str = "privileged"
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
         if not 0.0 <= spread <= 180.0:
             raise ValueError(f"train_heading_spread_deg = {spread!r} is out of range;"
                              " allowed: 0 to 180 (degrees)")
+        if self.critic not in CRITICS:
+            raise ValueError(f"critic = {self.critic!r} is unknown; allowed: "
+                             f"{', '.join(CRITICS)}")
+        if self.total_steps < 1 or self.chunk_steps < 1 or (
+                self.total_steps % self.chunk_steps):
+            raise ValueError(f"total_steps = {self.total_steps!r} is not a whole "
+                             f"number of chunks of chunk_steps = {self.chunk_steps!r};"
+                             " allowed: a positive multiple of chunk_steps")
 
     def agents(self) -> list[AgentSpec]:
         """S0's seeds first, then S4's combos x training starts x seeds."""
@@ -139,11 +153,11 @@ class StudySpec:
         """Inverse of to_dict (JSON lists back to tuples); ValueError naming the
         field when one is missing, unknown or of the wrong kind."""
         _check_fields(d)
+        d = {**_OPTIONAL_FIELDS, **d}
         tuples = {"hidden": tuple(d["hidden"]),
                   "s4_combos": tuple(tuple(c) for c in d["s4_combos"]),
                   "s4_train_starts": tuple(tuple(s) for s in d["s4_train_starts"]),
-                  "eval_starts": tuple(d.get("eval_starts",
-                                             range(len(EVAL_STARTS))))}
+                  "eval_starts": tuple(d["eval_starts"])}
         return cls(**{**d, **tuples})
 
 
@@ -151,16 +165,20 @@ PRESETS: dict[str, StudySpec] = {
     # The paper's scale: 3 S0 seeds + 9 combos x 3 starts x 3 seeds = 84 agents.
     # Training starts head anywhere on the circle (beyond the paper: its S0 start
     # heads along +x; --train-heading-spread-deg 0 restores that), see README.
-    "paper": StudySpec("paper", total_steps=30_000, chunk_steps=5_000, s0_seeds=3,
+    "paper": StudySpec("paper", total_steps=35_000, chunk_steps=5_000, s0_seeds=3,
                        s4_seeds=3, train_heading_spread_deg=180.0),
-    # A first look in a few minutes: the same 84 agents, much shorter training.
-    "quick": StudySpec("quick", total_steps=3_000, chunk_steps=1_000, s0_seeds=3,
-                       s4_seeds=3, log_interval=500, optimum_restarts=8,
+    # A preview in under 10 minutes: 3 all-cue agents and the paper's top three
+    # S4 cue sets (3 seeds each, one training start), trained long enough to soar
+    # (12 agents: an even split over 2 or 4 devices).
+    "quick": StudySpec("quick", total_steps=20_000, chunk_steps=5_000, s0_seeds=3,
+                       s4_seeds=3, log_interval=500,
+                       s4_combos=(("tau", "V_w"), ("tau", "a_w"), ("tau",)),
+                       s4_train_starts=(S0_TRAIN_START,), optimum_restarts=8,
                        optimum_iterations=40, optimum_fine_iterations=10,
                        train_heading_spread_deg=180.0),
     # For the end-to-end tests: a handful of agents, a few chunks.
     "tiny": StudySpec("tiny", total_steps=600, chunk_steps=200, s0_seeds=2,
-                      s4_seeds=1, hidden=(16, 16), log_interval=100,
+                      s4_seeds=2, hidden=(16, 16), log_interval=100,
                       s4_combos=(("tau",), ("tau", "V_w")),
                       s4_train_starts=((-50.0, -50.0),), eval_starts=(0, 4),
                       optimum_restarts=1, optimum_iterations=2,
@@ -168,8 +186,10 @@ PRESETS: dict[str, StudySpec] = {
 }
 
 
-#: Fields a saved spec may lack (added after the first runs; default used).
-_OPTIONAL_FIELDS = ("eval_starts",)
+#: Fields a saved spec may lack (added after the first runs), and the value the
+#: runs that lacked them used.
+_OPTIONAL_FIELDS: dict[str, object] = {"eval_starts": list(range(len(EVAL_STARTS))),
+                                       "critic": "symmetric"}
 
 
 def _check_fields(d: dict) -> None:

@@ -2,8 +2,9 @@
 
 - train: S0's and S4's agents in one batch (stages.train), each keeping its best
   validated snapshot (stages.select);
-- evaluate: S0 and S4 with their own cues, then S1-S3 with cues held (stages.mask,
-  flown by stages.fly), and B3, the classical pilot (stages.pilot);
+- evaluate: S0 and S4 with their own cues, then S1-S3 with cues held on every
+  S0 seed (stages.mask, flown by stages.fly), and B3, the classical pilot
+  (stages.pilot);
 - optimum: B2, the bound per evaluation start (stages.optimum);
 - figures, the all-cue agent's flight animation (not for the tiny preset) and the
   report (analysis).
@@ -28,7 +29,7 @@ from sweeps.analysis import aggregate, figures, report
 from sweeps.distributed import is_main, is_multiprocess, sync
 from sweeps.spec import EVAL_STARTS, StudySpec
 from sweeps.stages import select
-from sweeps.stages.fly import fly, rows, trajectories
+from sweeps.stages.fly import fly, merge, rows, trajectories
 from sweeps.stages.mask import candidate_table, masking_flights, own_flights
 from sweeps.stages.optimum import CSV_NAME, run_optimum
 from sweeps.stages.pilot import pilot_flights
@@ -61,6 +62,16 @@ def run_paper(run: RunDir, spec: StudySpec,
     if spec.preset != "tiny" and not is_multiprocess():
         _stage(run, "animation", lambda: _animation(run, spec))
     _stage(run, "report", lambda: is_main() and report.write_report(Path(run.path)))
+
+
+def run_train(run: RunDir, spec: StudySpec,
+              on_chunk: Callable[[int], None] | None = None) -> dict:
+    """Train (or continue) the agents of ``spec`` only (glider-sweep train);
+    returns their selection (kept_chunk, validation_R per agent)."""
+    run.manifest["devices"] = [str(d) for d in jax.devices()]
+    run.save()
+    _stage(run, "train", lambda: _train(run, spec, on_chunk))
+    return read_selection(run.path / AGENTS)
 
 
 def _stage(run: RunDir, name: str, do: Callable[[], object]) -> None:
@@ -102,9 +113,17 @@ def _evaluate(run: RunDir, spec: StudySpec) -> None:
     flown_own = fly(policy, own, key, label="S0+S4")
     own_rows = select.with_selection(rows(own, flown_own, table), chosen)
     best = aggregate.best_s0_agent(own_rows)
-    reference = trajectories(flown_own, _picks(own_rows, "S0", best))
-    candidates = candidate_table(reference, starts)
-    masked = masking_flights(best, candidates, starts)  # S1-S3
+    # S1-S3 on every S0 seed, each holding cues at values from its own flights;
+    # the figures show the kept seed, the report the spread over all.
+    masked, seeds_candidates = [], {}
+    for agent in sorted({r["agent"] for r in own_rows if r["stage"] == "S0"}):
+        own_reference = trajectories(flown_own, _picks(own_rows, "S0", agent))
+        seeds_candidates[agent] = candidate_table(own_reference, starts)
+        masked.append(masking_flights(agent, seeds_candidates[agent], starts))
+        if agent == best:
+            reference = own_reference
+    candidates = seeds_candidates[best]
+    masked = merge(*masked)
     flown_masked = fly(policy, masked, jax.random.fold_in(key, 1), label="S1-S3")
     pilot_rows, pilot_traj = pilot_flights(starts, jax.random.fold_in(key, 2))  # B3
     all_rows = (own_rows
@@ -113,6 +132,8 @@ def _evaluate(run: RunDir, spec: StudySpec) -> None:
     write_csv(run.path / "results.csv", all_rows, overwrite=True)
     s4 = _picks(own_rows, "S4")
     write_npz(run.path / "trajectories.npz", candidates=candidates,
+              candidates_agent=np.array(list(seeds_candidates)),
+              candidates_by_agent=np.stack(list(seeds_candidates.values())),
               reference_start=np.asarray(starts),
               **{f"reference_{k}": v for k, v in reference.items()},
               **{f"s4_{k}": v for k, v in trajectories(flown_own, s4).items()},

@@ -28,7 +28,7 @@ SUBCOMMANDS = sorted(_subparsers())
 
 
 def test_every_sub_command_is_listed():
-    assert SUBCOMMANDS == ["animate", "evaluate", "optimum", "paper"]
+    assert SUBCOMMANDS == ["animate", "evaluate", "optimum", "paper", "train"]
 
 
 @pytest.mark.parametrize("name", SUBCOMMANDS)

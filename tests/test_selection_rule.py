@@ -92,11 +92,11 @@ def test_best_s0_seed_by_hand(rows, best):
 
 #: The tiny run's four agents over its three chunks, and the choice by hand.
 TINY_VALIDATION_R = np.array([
-    [900.0, 100.0, 500.0, 200.0],
-    [300.0, 800.0, 500.0, 200.0],
-    [400.0, 200.0, 100.0, 200.0],
+    [900.0, 100.0, 500.0, 200.0, 50.0, 700.0],
+    [300.0, 800.0, 500.0, 200.0, 60.0, 100.0],
+    [400.0, 200.0, 100.0, 200.0, 40.0, 300.0],
 ])
-TINY_KEPT_BY_HAND = [0, 1, 1, 2]
+TINY_KEPT_BY_HAND = [0, 1, 1, 2, 1, 0]
 
 
 def test_training_stage_saves_a_non_final_kept_chunk(tiny_run, tmp_path):
@@ -126,7 +126,8 @@ def test_training_stage_saves_a_non_final_kept_chunk(tiny_run, tmp_path):
     study._train(RunDir(run, {"stage_seconds": {}, "stages_done": []}), spec, None)
     chosen = read_selection(run / study.AGENTS)
     assert chosen["kept_chunk"] == TINY_KEPT_BY_HAND
-    np.testing.assert_array_equal(chosen["validation_R"], [900, 800, 500, 200])
+    np.testing.assert_array_equal(chosen["validation_R"],
+                                  [900, 800, 500, 200, 60, 700])
     policy, _, _ = load_policies(run / study.AGENTS, td3_config)
     leaves = [np.asarray(x) for x in jax.tree.leaves(policy)]
     for a, k in enumerate(TINY_KEPT_BY_HAND):

@@ -14,7 +14,6 @@ summary and with the numbers printed in report.md.
 from __future__ import annotations
 
 import json
-import math
 import re
 from collections import defaultdict
 
@@ -60,11 +59,14 @@ def _baseline(rows) -> tuple[int, np.ndarray]:
     return best, out
 
 
-def _by_choice(rows, stage: str, key: str) -> dict[str, dict[int, dict]]:
-    """{label: {start: {fixed_choice: R}}} for one masking stage."""
+def _by_choice(rows, stage: str, key: str, agent: int | None = None
+               ) -> dict[str, dict[int, dict]]:
+    """{label: {start: {fixed_choice: R}}} for one masking stage, of ``agent``
+    (default: the kept S0 seed, whose flights the figures show)."""
+    agent = _baseline(rows)[0] if agent is None else agent
     out: dict[str, dict[int, dict]] = defaultdict(lambda: defaultdict(dict))
     for r in rows:
-        if r["stage"] == stage:
+        if r["stage"] == stage and r["agent"] == agent:
             label = r[key]
             assert r["fixed_choice"] not in out[label][r["eval_start"]]
             out[label][r["eval_start"]][r["fixed_choice"]] = r["R"]
@@ -243,25 +245,85 @@ def test_r_over_optimum_in_the_report(study):
     _near(mean[5], sum(pilot[s] / optimum[s] for s in flown) / len(flown), 2)
 
 
-def test_s4_ranking_and_r_over_optimum_in_the_report(study):
-    """Fig. 16's table: combos ranked by the mean over training starts of the
-    best seed's mean R, with the mean of its R / optimum over the starts."""
-    rows, _, opt_rows, report = study
+def test_masking_is_flown_on_every_s0_seed(study):
+    """S1-S3 on each S0 seed, the same flights each; the seeds' spread in the
+    summary is each seed's own reduction, mean over the flown starts."""
+    rows, summary, _, _ = study
+    s0 = sorted({r["agent"] for r in rows if r["stage"] == "S0"})
+    assert len(s0) == preset("tiny").s0_seeds >= 2
+    counts = {a: sum(1 for r in rows if r["agent"] == a and r["stage"] in
+                     ("S1", "S2", "S3")) for a in s0}
+    assert len(set(counts.values())) == 1 and counts[s0[0]] > 0
+    spread = summary["masking_by_seed"]
+    assert spread["agents"] == s0
+    flown = _flown()
+    for j, agent in enumerate(s0):
+        for stage, field, key, how in (("S1", "s1_missing", "held_cue", "mean"),
+                                       ("S2", "s2_single", "cues_live", "max"),
+                                       ("S3", "s3_pairs", "cues_live", "max")):
+            table = _reduce(_by_choice(rows, stage, key, agent), how)
+            for label, r in table.items():
+                expected = sum(r[s] for s in flown) / len(flown)
+                assert spread[field][label][j] == pytest.approx(expected,
+                                                                rel=1e-12)
+    # the seeds differ, so a spread of one seed copied would not agree
+    assert any(len(set(v)) > 1 for v in spread["s1_missing"].values())
+
+
+def _s4_agent_means(rows) -> dict[str, list[float]]:
+    """{combo: every S4 agent's mean R over the flown starts}."""
+    per_agent: dict[int, list] = {}
+    for r in rows:
+        if r["stage"] == "S4":
+            per_agent.setdefault(r["agent"], [r["cues_live"], []])[1].append(r["R"])
+    out: dict[str, list[float]] = defaultdict(list)
+    for _, (combo, rs) in sorted(per_agent.items()):  # combos in agent order
+        assert len(rs) == len(_flown())
+        out[combo].append(sum(rs) / len(rs))
+    return out
+
+
+def test_s4_ranking_intervals_and_r_over_optimum_in_the_report(study):
+    """Fig. 16's table: combos ranked by the mean over all their agents of each
+    agent's mean R, its 95 % bootstrap interval, mean / optimum, and the paper's
+    figure: the mean over training starts of the best seed's mean R, with the
+    mean of its R / optimum over the starts."""
+    from sweeps.analysis.intervals import mean_interval
+
+    rows, summary, opt_rows, report = study
     optimum = _optimum(opt_rows)
     flown = _flown()
+    opt_mean = sum(optimum[s] for s in flown) / len(flown)
     by_combo: dict[str, list[np.ndarray]] = defaultdict(list)
     for key, r in _s4_best(rows).items():
         by_combo[key.split("@")[0]].append(r)
-    expected = {}
-    for combo, runs in by_combo.items():
-        means = [sum(r[s] for s in flown) / len(flown) for r in runs]
-        fracs = [sum(r[s] / optimum[s] for s in flown) / len(flown) for r in runs]
-        expected[combo] = (sum(means) / len(means), sum(fracs) / len(fracs))
-    table = _table_rows(report, "| rank | ours |")
-    assert [c[1] for c in table] == sorted(expected, key=lambda k: -expected[k][0])
+    agents_means = _s4_agent_means(rows)
+    # the bootstrap of the i-th combo (in agent order) draws from seed 0 + i
+    seed = {combo: i for i, combo in enumerate(agents_means)}
+    table = _table_rows(report, "| rank | cues | agents |")
+    assert [c[1] for c in table] == sorted(
+        agents_means, key=lambda k: -sum(agents_means[k]) / len(agents_means[k]))
     for rank, cells in enumerate(table, start=1):
         assert int(cells[0]) == rank
-        mean, frac = expected[cells[1]]
-        _near(cells[2], mean, 0)
-        _near(cells[3], frac, 2)
-        assert math.isfinite(float(cells[3]))
+        values = agents_means[cells[1]]
+        assert int(cells[2]) == len(values) >= 2
+        mean, low, high = mean_interval(values, seed[cells[1]])
+        assert mean == pytest.approx(sum(values) / len(values), rel=1e-12)
+        assert low <= mean <= high
+        got = [float(v.replace(",", "")) for v in re.findall(r"-?[\d,]+",
+                                                             cells[3])]
+        for text, value in zip(got, (mean, low, high), strict=True):
+            assert text == pytest.approx(value, abs=0.5 + 1e-9)
+        _near(cells[4], mean / opt_mean, 2)
+        runs = by_combo[cells[1]]
+        best = sum(sum(r[s] for s in flown) / len(flown) for r in runs) / len(runs)
+        frac = sum(sum(r[s] / optimum[s] for s in flown) / len(flown)
+                   for r in runs) / len(runs)
+        _near(cells[5].replace(",", ""), best, 0)
+        _near(cells[6], frac, 2)
+        below = table[rank] if rank < len(table) else None
+        if below is None:
+            assert cells[7] == "-"
+        else:
+            high_next = mean_interval(agents_means[below[1]], seed[below[1]])[2]
+            assert cells[7] == ("yes" if low > high_next else "no")

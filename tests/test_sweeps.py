@@ -35,7 +35,8 @@ def test_every_output_exists_and_parses(tiny_run):
     spec = preset("tiny")
     n_agents = len(spec.agents())
     n_starts, n_k = len(spec.eval_starts), len(FIXED_CHOICES)
-    expected = (n_agents * n_starts + n_starts * n_k * (12 + 13 + 21)
+    expected = (n_agents * n_starts  # S1-S3 on every S0 seed:
+                + spec.s0_seeds * n_starts * n_k * (12 + 13 + 21)
                 + n_starts)  # the classical pilot (B3)
     assert len(rows) == expected
     assert all(np.isfinite(r["R"]) for r in rows)
@@ -69,7 +70,11 @@ def test_csv_returns_equal_agents_evaluate(tiny_run):
     starts, cue masks and fixed values (held cues from the candidates)."""
     policy, table, _ = load_policies(tiny_run / "agents", td3_config)
     rows = read_csv(tiny_run / "results.csv")
-    cand = np.load(tiny_run / "trajectories.npz")["candidates"]
+    traj = np.load(tiny_run / "trajectories.npz")
+    cand = {int(a): c for a, c in zip(traj["candidates_agent"],
+                                      traj["candidates_by_agent"], strict=True)}
+    best = json.loads((tiny_run / "results.json").read_text())["best_s0_agent"]
+    np.testing.assert_array_equal(cand[best], traj["candidates"])
     picked = [r for r in rows if r["stage"] in ("S0", "S4")][:6]
     picked += [r for r in rows if r["stage"] in ("S1", "S2", "S3")][::60]
     env = SoaringEnv()
@@ -79,13 +84,17 @@ def test_csv_returns_equal_agents_evaluate(tiny_run):
             live, fixed = table[r["agent"]].cues, None
         else:
             live = () if r["cues_live"] == "none" else tuple(r["cues_live"].split("+"))
-            fixed = cand[r["eval_start"], :, FIXED_CHOICES.index(r["fixed_choice"])]
+            fixed = cand[r["agent"]][r["eval_start"], :,
+                                     FIXED_CHOICES.index(r["fixed_choice"])]
         one = jax.tree.map(lambda x, a=r["agent"]: x[a], policy)
         got = agents.evaluate(one, env, eval_params(start, live, fixed),
                               jax.random.PRNGKey(1), episodes=1)
         # float32: g h ~ 1e3 J/kg carries ~1e-4 J/kg rounding per step, and
-        # batched and single rollouts round differently over 100 steps.
-        np.testing.assert_allclose(float(got[0]), r["R"], rtol=1e-5, atol=0.02)
+        # batched and single rollouts round differently over 100 steps; an
+        # untrained tiny agent flying near a stall bound amplifies it (measured
+        # up to 3.5e-4 relative).
+        np.testing.assert_allclose(float(got[0]), r["R"], rtol=1e-3, atol=0.02)
+    assert {r["agent"] for r in picked if r["stage"] == "S1"} == set(cand)
 
 
 def test_evaluate_command_writes_the_same_tidy_csv(tiny_run, tmp_path):

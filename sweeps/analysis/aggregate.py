@@ -7,9 +7,13 @@ from collections import defaultdict
 import numpy as np
 
 from glider_jax import CUE_NAMES
+from sweeps.analysis.intervals import mean_interval, ranked_intervals
 from sweeps.spec import EVAL_STARTS, cue_label, s3_pairs
 
 N_STARTS = len(EVAL_STARTS)
+MASKING_STAGES = ("S1", "S2", "S3")
+#: The bootstrap's seed for the S4 intervals (every draw from an explicit seed).
+INTERVAL_SEED = 0
 
 
 def _per_start(rows, reduce) -> dict[str, np.ndarray]:
@@ -85,8 +89,46 @@ def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
     for key, members in groups.items():
         best = max(members, key=lambda m: _validation_rank(m["row"]))
         means = np.array([np.nanmean(m["R"]) for m in members])
+        mean, low, high = mean_interval(means, INTERVAL_SEED)
         out[key] = {"best_mean": float(np.nanmean(best["R"])), "best_R": best["R"],
-                    "seed_means": means, "best_agent": best["row"]["agent"]}
+                    "seed_means": means, "best_agent": best["row"]["agent"],
+                    "seeds_mean": mean, "seeds_low": low, "seeds_high": high}
+    return out
+
+
+def agent_means(rows: list[dict], stage: str) -> dict[int, tuple[dict, float]]:
+    """Per agent of ``stage``: (one of its rows, its mean R over the starts flown)."""
+    by: dict[int, list] = {}
+    for r in (r for r in rows if r["stage"] == stage):
+        by.setdefault(r["agent"], [r, []])[1].append(r["R"])
+    return {a: (row, float(np.mean(rs))) for a, (row, rs) in sorted(by.items())}
+
+
+def s4_intervals(rows: list[dict]) -> list[dict]:
+    """S4's combos ranked by the mean over all their agents (seeds x training
+    starts) of each agent's mean R over the starts, with 95 % bootstrap intervals
+    (analysis.intervals) and whether each is separated from the next rank."""
+    values: dict[str, list[float]] = defaultdict(list)
+    for row, mean in agent_means(rows, "S4").values():
+        values[row["cues_live"]].append(mean)
+    return ranked_intervals({k: np.array(v) for k, v in values.items()},
+                            INTERVAL_SEED)
+
+
+def masking_by_seed(rows: list[dict]) -> dict[str, dict]:
+    """S1-S3 of every S0 seed: per figure, per cue setting, each seed's mean R
+    over the starts (in the order of ``agents``)."""
+    seeds = sorted({r["agent"] for r in rows if r["stage"] in MASKING_STAGES})
+    out: dict[str, dict] = {"agents": seeds, "s1_missing": {}, "s2_single": {},
+                            "s3_pairs": {}}
+    for a in seeds:
+        own = [r for r in rows if r["agent"] == a]
+        base = _per_start_R(own, lambda r: r["stage"] == "S0")
+        for name, table in (("s1_missing", s1_missing(own, base)),
+                            ("s2_single", s2_single(own)),
+                            ("s3_pairs", s3_pairs_table(own))):
+            for k, v in table.items():
+                out[name].setdefault(k, []).append(float(np.nanmean(v)))
     return out
 
 
@@ -103,14 +145,18 @@ def summaries(rows: list[dict]) -> dict:
     """Every aggregate the figures and the report use (JSON-ready)."""
     best = best_s0_agent(rows)
     baseline = _per_start_R(rows, lambda r: r["stage"] == "S0" and r["agent"] == best)
-    pairs = s3_pairs_table(rows)
+    kept = [r for r in rows if r["stage"] not in MASKING_STAGES or r["agent"] == best]
+    pairs = s3_pairs_table(kept)
     groups = s4_groups(rows)
     return {
         "baseline_all_live": baseline,
         "classical_pilot": _per_start_R(rows, lambda r: r["stage"] == "B3"),
-        "s1_missing": s1_missing(rows, baseline),
-        "s2_single": s2_single(rows),
+        "s1_missing": s1_missing(kept, baseline),
+        "s2_single": s2_single(kept),
         "s3_pairs": pairs,
+        "masking_by_seed": masking_by_seed(rows),
+        "s0_seed_means": {a: m for a, (_, m) in agent_means(rows, "S0").items()},
+        "s4_intervals": s4_intervals(rows),
         "table5": table5(pairs, baseline),
         "s4_groups": {f"{k[0]}@{k[1][0]:g},{k[1][1]:g}": v
                       for k, v in groups.items()},

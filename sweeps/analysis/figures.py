@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 
 from glider_jax import GaussianUpdraft  # noqa: E402
 from sweeps.analysis import paper_numbers as paper  # noqa: E402
-from sweeps.spec import EVAL_STARTS, S4_COMBOS, cue_label  # noqa: E402
+from sweeps.spec import EVAL_STARTS, cue_label  # noqa: E402
 from sweeps.storage.checkpoints import load_metrics  # noqa: E402
 
 FIGURES = "figures"
@@ -228,34 +228,55 @@ def fig14_attitude(traj, folder: Path) -> None:
 
 
 def fig16_retrained(summary: dict, folder: Path) -> None:
-    """Grouped bars: mean R over the eight starts per combo and training start."""
+    """Per combo and training start: the seeds' mean R with its 95 % interval,
+    every seed, the kept seed; per combo the mean over all its agents."""
     groups = summary["s4_groups"]
-    order = [cue_label(c) for c in S4_COMBOS]
+    order = [g["group"] for g in summary["s4_intervals"]]  # best first
     combos = sorted(dict.fromkeys(k.split("@")[0] for k in groups),
                     key=lambda c: order.index(c) if c in order else len(order))
     starts = list(dict.fromkeys(k.split("@")[1] for k in groups))
-    width = 0.8 / max(len(starts), 1)
-    fig, ax = plt.subplots(figsize=(10, 4.4))
+    width = 0.8 / (len(starts) + 1)
+    fig, ax = plt.subplots(figsize=(11, 4.6))
     for j, s in enumerate(starts):
         x = np.arange(len(combos)) + j * width
-        vals = [groups.get(f"{c}@{s}", {}).get("best_mean", np.nan) for c in combos]
-        ax.bar(x, vals, width, label=f"trained from ({s}) m", color=f"C{j}",
-               alpha=0.8)
-        for xi, c in zip(x, combos, strict=True):
-            seeds = np.asarray(groups.get(f"{c}@{s}", {}).get("seed_means", []), float)
-            ax.plot(np.full(seeds.shape, xi), seeds, "k.", ms=4,
+        g = [groups.get(f"{c}@{s}", {}) for c in combos]
+        mean = np.array([v.get("seeds_mean", np.nan) for v in g], float)
+        err = _error_bars(mean, [v.get("seeds_low", np.nan) for v in g],
+                          [v.get("seeds_high", np.nan) for v in g])
+        ax.bar(x, mean, width, yerr=err, capsize=2, label=f"trained from ({s}) m",
+               color=f"C{j}", alpha=0.75, error_kw={"lw": 0.8})
+        for xi, v in zip(x, g, strict=True):
+            seeds = np.asarray(v.get("seed_means", []), float)
+            ax.plot(np.full(seeds.shape, xi), seeds, "k.", ms=3,
                     label="each seed" if j == 0 and xi == x[0] else None)
+            ax.plot(xi, v.get("best_mean", np.nan), "w*", ms=7, mec="k", mew=0.6,
+                    label="kept seed (by validation R)" if j == 0 and xi == x[0]
+                    else None)
+    by = {g["group"]: g for g in summary["s4_intervals"]}
+    x = np.arange(len(combos)) + len(starts) * width
+    mean = np.array([by[c]["mean"] for c in combos], float)
+    ax.errorbar(x, mean, yerr=_error_bars(mean, [by[c]["low"] for c in combos],
+                                          [by[c]["high"] for c in combos]),
+                fmt="kD", ms=4, capsize=3, label="all agents of the cue set")
     ax.set_xticks(np.arange(len(combos)) + 0.4 - width / 2, combos, rotation=30)
     ax.axhline(0, color="k", lw=0.5)
-    ax.set(ylabel="mean R over the starts (J/kg)")
-    ax.set_title("Fig. 16 (S4): agents retrained with only these cues, per training "
-                 "start", fontsize=10)
+    ax.set(ylabel="mean R over the eight starts (J/kg)")
+    ax.set_title("Fig. 16 (S4): agents retrained with only these cues, best cue set "
+                 "first", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
     _save(fig, folder, "fig16_retrained.png",
-          "bar: the group's best seed (by validation R), its mean R over the "
-          "evaluation starts; dots: every seed's mean. Paper's best: "
-          f"{', '.join(paper.S4_RANKING_TOP)}")
+          "bar: mean over a training start's seeds, with its 95 % bootstrap "
+          "interval; dot: one seed; star: the seed kept by validation R (the "
+          "paper's figure); diamond: mean over all the cue set's agents with its "
+          "95 % interval. Paper's best: " + ", ".join(paper.S4_RANKING_TOP))
+
+
+def _error_bars(mean, low, high) -> np.ndarray:
+    """(2, n) distances below and above ``mean`` (0 where an interval is NaN)."""
+    mean = np.asarray(mean, float)
+    return np.nan_to_num(np.stack([mean - np.asarray(low, float),
+                                   np.asarray(high, float) - mean]), nan=0.0)
 
 
 def _start_marks(ax, starts) -> None:

@@ -76,14 +76,17 @@ def mean_interval(values, seed: int, level: float = 0.95,
 def ranked_intervals(groups: dict[str, np.ndarray], seed: int,
                      level: float = 0.95) -> list[dict]:
     """Groups ranked by mean (best first), each with its interval and whether it
-    is separated from the next one down (its low above the next one's high)."""
+    is separated from the next one down (its low above the next one's high;
+    None for the last and where an interval is undefined, fewer than 2 values)."""
     rows = [{"group": g, "n": int(np.isfinite(np.asarray(v, float)).sum()),
              **dict(zip(("mean", "low", "high"),
                         mean_interval(v, seed + i, level), strict=True))}
             for i, (g, v) in enumerate(groups.items())]
     rows.sort(key=lambda r: -r["mean"])
     for above, below in zip(rows, rows[1:], strict=False):
-        above["separated_from_next"] = bool(above["low"] > below["high"])
+        defined = math.isfinite(above["low"]) and math.isfinite(below["high"])
+        above["separated_from_next"] = (bool(above["low"] > below["high"])
+                                        if defined else None)
     if rows:
         rows[-1]["separated_from_next"] = None
     return rows

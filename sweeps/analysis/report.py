@@ -67,21 +67,82 @@ def _mean_max(r) -> tuple[float, float]:
     return float(np.nanmean(r)), float(np.nanmax(r))
 
 
-def _ranked_table(table: dict, baseline: str, head: str, paper_order, ascending
-                  ) -> list[str]:
+def _ranked_table(table: dict, baseline: str, head: str, paper_order, ascending,
+                  spread: dict | None = None) -> list[str]:
     """The cue settings of ``table`` ranked by their mean R over the starts
     (lowest first if ``ascending``), the ``baseline`` row first, with the paper's
-    order beside."""
-    lines = [f"| rank | {head} | mean R (J/kg) | max R (J/kg) | paper's order |",
-             "|---:|---|---:|---:|---|"]
+    order beside; ``spread``: per setting, every S0 seed's mean R (a column)."""
+    spread = spread or {}
+    lines = [f"| rank | {head} | mean R (J/kg) | max R (J/kg) | all seeds: mean R "
+             "(min to max) | paper's order |", "|---:|---|---:|---:|---|---|"]
     if baseline in table:
         mean, top = _mean_max(table[baseline])
-        lines.append(f"| - | {baseline} (baseline) | {mean:.0f} | {top:.0f} | |")
+        lines.append(f"| - | {baseline} (baseline) | {mean:.0f} | {top:.0f} | "
+                     f"{_spread(spread.get(baseline))} | |")
     rest = {k: v for k, v in table.items() if k != baseline}
     for i, k in enumerate(_ranking(rest, reverse=not ascending)):
         mean, top = _mean_max(rest[k])
         theirs = paper_order[i] if i < len(paper_order) else ""
-        lines.append(f"| {i + 1} | {k} | {mean:.0f} | {top:.0f} | {theirs} |")
+        lines.append(f"| {i + 1} | {k} | {mean:.0f} | {top:.0f} | "
+                     f"{_spread(spread.get(k))} | {theirs} |")
+    return lines
+
+
+def _spread(values) -> str:
+    """'5,120 to 6,010' (min to max of the seeds' values), or '-' for none."""
+    if not values:
+        return "-"
+    v = np.asarray(values, float)
+    return f"{np.nanmin(v):,.0f} to {np.nanmax(v):,.0f}"
+
+
+def _seed_spread(summary: dict) -> list[str]:
+    """Who the S0 seeds are and how their masking rankings agree."""
+    by_seed = summary.get("masking_by_seed", {})
+    seeds = by_seed.get("agents", [])
+    if len(seeds) < 2:
+        return []
+    means = summary.get("s0_seed_means", {})
+    own = ", ".join(f"agent {a}: {means.get(str(a), np.nan):,.0f}" for a in seeds)
+    lines = [f"S1-S3 are flown on every S0 seed ({len(seeds)}; their own-cue mean "
+             f"R over the starts, J/kg: {own}); the tables rank the kept seed and "
+             "give the range of the seeds' means beside it. Each seed's three most "
+             "harmful missing cues (S1) and two best single cues (S2):", ""]
+    s1, s2 = by_seed["s1_missing"], by_seed["s2_single"]
+    for j, a in enumerate(seeds):
+        harm = sorted((k for k in s1 if k != "all live"), key=lambda k: s1[k][j])[:3]
+        single = sorted((k for k in s2 if k != "none"), key=lambda k: -s2[k][j])[:2]
+        lines.append(f"- agent {a}: S1 {', '.join(harm)}; S2 {', '.join(single)}")
+    return lines
+
+
+def _s4_table(summary: dict, optimum: np.ndarray) -> list[str]:
+    """S4 ranked by the mean over every agent, with 95 % intervals."""
+    best_seed = _s4_by_combo(summary)
+    frac = _s4_fraction(summary, optimum)
+    opt = float(np.nanmean(optimum))
+    lines = ["| rank | cues | agents | mean R (J/kg) [95 % interval] | mean / optimum"
+             " | best seeds: mean R | best seeds / optimum | separated from the "
+             "next | paper's order |", "|---:|---|---:|---|---:|---:|---:|---|---|"]
+    ranked = summary["s4_intervals"]
+    for i, g in enumerate(ranked):
+        theirs = paper.S4_RANKING_TOP[i] if i < len(paper.S4_RANKING_TOP) else ""
+        sep = {True: "yes", False: "no", None: "-"}[g["separated_from_next"]]
+        interval = (f"[{g['low']:,.0f}, {g['high']:,.0f}]" if g["n"] >= 2
+                    else "(one agent: no interval)")
+        lines.append(f"| {i + 1} | {g['group']} | {g['n']} | {g['mean']:,.0f} "
+                     f"{interval} | {g['mean'] / opt:.2f} | "
+                     f"{best_seed[g['group']]:,.0f} | {frac[g['group']]:.2f} | {sep} "
+                     f"| {theirs} |")
+    pairs = list(zip(ranked, ranked[1:], strict=False))
+    apart = [f"{a['group']} > {b['group']}" for a, b in pairs
+             if a["separated_from_next"]]
+    close = [f"{a['group']} ~ {b['group']}" for a, b in pairs
+             if a["separated_from_next"] is False]
+    lines += ["", "Adjacent ranks whose intervals do not overlap (told apart): "
+              + ("; ".join(apart) or "none") + ". Adjacent ranks whose intervals "
+              "overlap (not told apart at this number of agents): "
+              + ("; ".join(close) or "none") + "."]
     return lines
 
 
@@ -114,10 +175,9 @@ def _files(run_path: Path) -> list[str]:
 def _verdicts(summary: dict) -> list[str]:
     s1 = {k: v for k, v in summary["s1_missing"].items() if k != "all live"}
     s2 = {k: v for k, v in summary["s2_single"].items() if k != "none"}
-    s4 = _s4_by_combo(summary)
     harmful = _ranking(s1, reverse=False)[:3]
     single = _ranking(s2)[:2]
-    s4_rank = [k for k, _ in sorted(s4.items(), key=lambda kv: -kv[1])]
+    s4_rank = [g["group"] for g in summary["s4_intervals"]]
     t5 = summary["table5"]
     out = []
     checks = [
@@ -181,22 +241,42 @@ def _protocol(spec: dict) -> str:
     heading = ("with the heading along +x, as in the paper" if spread == 0.0 else
                f"with a heading drawn uniformly within +-{spread:g} deg of +x "
                "(beyond the paper, whose starts head along +x)")
-    return (f"{spec['total_steps']} steps per agent; training episodes start "
+    critic = ("TD3 with a privileged critic: in training the critics see all 12 "
+              "cues and the altitude while each actor, the policy that flies, sees "
+              "only its own cues (an asymmetric actor-critic, beyond the paper; "
+              "`--critic symmetric` trains the paper's)"
+              if spec.get("critic", "symmetric") == "privileged" else
+              "TD3 with symmetric critics (they see the actor's cues), as in the "
+              "paper")
+    return (f"{critic}. {spec['total_steps']} steps per agent; training episodes "
+            "start "
             f"{heading}; each agent keeps its chunk snapshot with the highest R on "
             "validation flights from its training start, and S0 keeps its seed with "
             "the highest validation R (sweeps/stages/select.py). Evaluation flights "
             "start along +x from the eight starts.")
 
 
+def _preview(spec: dict) -> list[str]:
+    """A warning line for the presets smaller than the paper's."""
+    if spec["preset"] == "paper":
+        return []
+    n = spec["s0_seeds"] + len(spec["s4_combos"]) * len(
+        spec["s4_train_starts"]) * spec["s4_seeds"]
+    return [f"**A preview, not the study:** {n} agents ({spec['s0_seeds']} all-cue, "
+            f"{len(spec['s4_combos'])} retrained cue sets from "
+            f"{len(spec['s4_train_starts'])} training start(s)) of the paper "
+            "preset's 84; its rankings rest on few agents. The study: "
+            "`glider-sweep paper --preset paper`.", ""]
+
+
 def write_report(run_path: Path) -> Path:
     """Write run_path/report.md from results.json and the manifest."""
     summary = json.loads((run_path / "results.json").read_text())["summary"]
     manifest = json.loads((run_path / "manifest.json").read_text())
-    s4 = _s4_by_combo(summary)
     optimum = optimum_by_start(run_path)
-    s4_frac = _s4_fraction(summary, optimum)
     lines = [
         f"# Study report ({manifest['spec']['preset']} preset)", "",
+        *_preview(manifest["spec"]),
         f"git {manifest['git_revision']}; devices {manifest.get('devices')}.", "",
         *_stage_times(manifest["stage_seconds"]), "",
         "## Protocol", "", _protocol(manifest["spec"]), "",
@@ -206,26 +286,31 @@ def write_report(run_path: Path) -> Path:
         "R_avg = mean over the five, then mean (and max) over the starts. Ranked "
         "from the most harmful loss (lowest R) down; the paper names its three "
         "most harmful (section 3.1).", "",
+        *_seed_spread(summary), "",
         *_ranked_table(summary["s1_missing"], "all live", "cue held",
-                       paper.S1_MOST_HARMFUL, ascending=True), "",
+                       paper.S1_MOST_HARMFUL, ascending=True,
+                       spread=summary.get("masking_by_seed", {}).get("s1_missing")),
+        "",
         "## Fig. 10: one cue live (S2), R in J/kg over the evaluation starts", "",
         "The all-cue agent with only this cue live, the other 11 held at one fixed "
         "value; R = the best of the five, then mean (and max) over the starts. "
         "Baseline: all 12 held. Ranked best first; the paper names the two single "
         "cues that guide soaring (section 3.2).", "",
         *_ranked_table(summary["s2_single"], "none", "cue live",
-                       paper.S2_EFFECTIVE, ascending=False), "",
+                       paper.S2_EFFECTIVE, ascending=False,
+                       spread=summary.get("masking_by_seed", {}).get("s2_single")),
+        "",
         "## Table 5: pairs by masking (S3), R in J/kg over the eight starts", "",
         *_table5(summary), "",
-        "## Fig. 16: retrained combinations (S4), best seed per training start,",
-        "mean over the eight starts and the three training starts", "",
-        "| rank | ours | mean R (J/kg) | R / optimum | paper's order |",
-        "|---:|---|---:|---:|---|",
+        "## Fig. 16: retrained combinations (S4), R in J/kg over the eight starts",
+        "",
+        "Each agent's mean R over the eight starts; per cue set the mean over all "
+        "its agents (seeds x training starts) with a 95 % expanded-percentile "
+        "bootstrap interval (sweeps/analysis/intervals.py), ranked by that mean. "
+        "'Best seeds' is the paper's figure: per training start the seed with the "
+        "highest validation R, then the mean over the training starts.", "",
+        *_s4_table(summary, optimum), "",
     ]
-    ranked = sorted(s4.items(), key=lambda kv: -kv[1])
-    for i, (k, v) in enumerate(ranked):
-        theirs = paper.S4_RANKING_TOP[i] if i < len(paper.S4_RANKING_TOP) else ""
-        lines.append(f"| {i + 1} | {k} | {v:.0f} | {s4_frac[k]:.2f} | {theirs} |")
     lines += ["", "## Yardsticks: the optimum (B2) and a classical pilot (B3)", "",
               "R in J/kg per evaluation start; fraction = R / optimum at that "
               "start. The optimum is the best R that gradient ascent on the 100 "

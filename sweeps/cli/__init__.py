@@ -1,6 +1,8 @@
 """glider-sweep: the study's command line.
 
   glider-sweep paper [--preset paper|quick|tiny] [--out DIR | --resume RUN_DIR]
+  glider-sweep train --cues tau,V_w [--seeds N] [--steps N] [--train-start X,Y]
+                     [--critic privileged|symmetric] [--out DIR | --resume RUN_DIR]
   glider-sweep evaluate CHECKPOINT_DIR [--starts ...] [--updraft ...] --out CSV
   glider-sweep optimum --out DIR [--restarts N]
   glider-sweep animate RUN_DIR [--agent N] [--start K[,K]] --out flight.gif
@@ -90,6 +92,64 @@ def _updraft_default() -> str:
     return f"w0={u.w0:g},x_c={u.x_c:g},y_c={u.y_c:g},spread={u.spread:g}"
 
 
+def _critics() -> tuple[str, ...]:
+    from sweeps.spec import CRITICS
+
+    return CRITICS
+
+
+def _critic_defaults() -> str:
+    from sweeps.spec import PRESETS
+
+    return ", ".join(f"{name} {s.critic}" for name, s in PRESETS.items())
+
+
+def _where(parser: argparse.ArgumentParser, default_out: str) -> None:
+    """--out DIR | --resume RUN_DIR."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--out", type=Path, metavar="DIR",
+                       help=f"new run folder, must not exist (default: {default_out})")
+    where.add_argument("--resume", type=Path, metavar="RUN_DIR",
+                       help="continue this run folder (default: none, start a new "
+                            "run)")
+
+
+def _train_parser(sub) -> None:
+    """glider-sweep train: one cue set's agents (sweeps.cli.train)."""
+    from sweeps.spec import PRESETS, S0_TRAIN_START
+
+    base = PRESETS["paper"]
+    train = sub.add_parser(
+        "train", help="train one cue set's agents",
+        description="Train agents that see only the chosen cues, with the paper "
+                    "preset's S4 settings (TD3, budget, heading spread, critic), "
+                    "each keeping its best validated snapshot, with checkpoints, "
+                    "a progress bar and --resume as 'paper' has; fly them with "
+                    "'glider-sweep evaluate RUN_DIR --out FILE.csv'.")
+    train.add_argument("--cues", default=None, metavar="NAMES",
+                       help="the live cues, names joined by ',' (e.g. tau,V_w), or "
+                            "'all' (required for a new run: no default)")
+    train.add_argument("--seeds", type=_count, default=None, metavar="N",
+                       help=f"agents (seeds) to train (default: {base.s4_seeds}, "
+                            "the paper preset's seeds per S4 training start)")
+    train.add_argument("--steps", type=_count, default=None, metavar="N",
+                       help="environment steps (1 s each) per agent (default: "
+                            f"{base.total_steps}, the paper preset's)")
+    x, y = S0_TRAIN_START
+    train.add_argument("--train-start", default=None, metavar="X,Y",
+                       help="training start in m (north, east); write "
+                            f"--train-start={x:g},{y:g} for negative values "
+                            f"(default: {x:g},{y:g})")
+    train.add_argument("--critic", default=None, choices=_critics(),
+                       help="what the critics see in training (see 'paper "
+                            f"--help') (default: {base.critic})")
+    train.add_argument("--train-heading-spread-deg", type=_number, default=None,
+                       metavar="DEG",
+                       help="training starts head within +-this of +x, in degrees "
+                            f"(0 to 180) (default: {base.train_heading_spread_deg:g})")
+    _where(train, "runs/train-CUES-YYYYmmdd-HHMMSS")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from sweeps.distributed import add_options
 
@@ -112,13 +172,14 @@ def build_parser() -> argparse.ArgumentParser:
                        help="training starts head within +-this of +x, in degrees "
                             "(0 to 180; 0 = the paper's fixed heading) (default: "
                             f"the preset's: {_spread_defaults()})")
-    where = paper.add_mutually_exclusive_group()
-    where.add_argument("--out", type=Path, metavar="DIR",
-                       help="new run folder, must not exist (default: "
-                            "runs/paper-PRESET-YYYYmmdd-HHMMSS)")
-    where.add_argument("--resume", type=Path, metavar="RUN_DIR",
-                       help="continue this run folder (default: none, start a new "
-                            "run)")
+    paper.add_argument("--critic", default=None, choices=_critics(),
+                       help="what the critics see in training: 'privileged' (all "
+                            "12 cues and the altitude; the actor still sees only "
+                            "its own cues) or 'symmetric' (the actor's cues, as in "
+                            "the paper) (default: the preset's: "
+                            f"{_critic_defaults()})")
+    _where(paper, "runs/paper-PRESET-YYYYmmdd-HHMMSS")
+    _train_parser(sub)
     ev = sub.add_parser(
         "evaluate", help="batch-evaluate saved agents",
         description="Fly every saved agent of a run from the chosen starts in the "
@@ -193,6 +254,10 @@ def main(argv: list[str] | None = None) -> int:
             from sweeps.cli.paper import cmd_paper
 
             cmd_paper(args)
+        elif args.command == "train":
+            from sweeps.cli.train import cmd_train
+
+            cmd_train(args)
         elif args.command == "evaluate":
             from sweeps.cli.evaluate import cmd_evaluate
 

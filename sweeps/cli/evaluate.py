@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 import jax
+import numpy as np
 
 from glider_jax import CUE_NAMES, GaussianUpdraft
 from sweeps.distributed import is_main
@@ -90,3 +91,21 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     write_csv(args.out, rows(batch, flown, table))  # process 0 writes
     if is_main():
         print(f"wrote {len(batch)} rollouts to {args.out}")
+        for line in summary_lines(flown["R"].reshape(len(table), len(starts)),
+                                  table, cues):
+            print(line)
+
+
+def summary_lines(returns: np.ndarray, table, cues) -> list[str]:
+    """Per cue set: the median, best and worst over its agents of each agent's
+    mean R over the starts flown (J/kg); returns (agents, starts)."""
+    means = returns.mean(axis=1)
+    labels = [cue_label(a.cues if cues is None else cues, explicit=True)
+              for a in table]
+    out = []
+    for label in dict.fromkeys(labels):
+        m = means[[lab == label for lab in labels]]
+        out.append(f"{label}: {len(m)} agent(s), mean R over {returns.shape[1]} "
+                   f"starts: median {np.median(m):,.0f}, best {m.max():,.0f}, worst "
+                   f"{m.min():,.0f} J/kg")
+    return out

@@ -39,6 +39,8 @@ def _spec(args: argparse.Namespace) -> StudySpec:
                 spec, train_heading_spread_deg=args.train_heading_spread_deg)
         except ValueError as err:
             raise UsageError(f"--train-heading-spread-deg: {err}") from err
+    if args.critic is not None:
+        spec = dataclasses.replace(spec, critic=args.critic)
     return spec
 
 

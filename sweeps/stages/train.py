@@ -36,7 +36,8 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
     """The study's TD3 configuration (defaults of agents.TD3Config otherwise)."""
     return agents.TD3Config(total_steps=spec.total_steps, reward_scale=REWARD_SCALE,
                             actor_hidden=spec.hidden, critic_hidden=spec.hidden,
-                            log_interval=spec.log_interval, **STUDY_TD3)
+                            log_interval=spec.log_interval, critic=spec.critic,
+                            **STUDY_TD3)
 
 
 def train_params(spec: StudySpec, agent: AgentSpec):

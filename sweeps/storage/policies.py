@@ -103,3 +103,4 @@ def load_policies(path: Path, config_of: Callable[[StudySpec], agents.TD3Config]
     with ocp.StandardCheckpointer() as ckptr:
         policy = ckptr.restore(path.absolute() / "policy", like)
     return policy, table, spec
+

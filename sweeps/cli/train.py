@@ -1,0 +1,110 @@
+"""glider-sweep train: one cue set's agents, trained as the study trains S4's."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+from glider_jax import CUE_NAMES
+from sweeps.distributed import is_main
+from sweeps.spec import S0_TRAIN_START, StudySpec, cue_label, preset
+from sweeps.storage.rundir import MANIFEST, RunDir, UsageError
+from sweeps.study import run_train
+
+COMMAND = "train"
+#: The options that define a new run (a resumed run keeps its own).
+SPEC_OPTIONS = ("cues", "seeds", "steps", "train_start", "critic",
+                "train_heading_spread_deg")
+
+
+def parse_cue_set(text: str) -> tuple[str, ...]:
+    """'tau,V_w' (or 'tau+V_w', or 'all') -> cue names, in the order given."""
+    if text == "all":
+        return CUE_NAMES
+    names = [n.strip() for n in text.replace("+", ",").split(",") if n.strip()]
+    unknown = [n for n in names if n not in CUE_NAMES]
+    if not names or unknown:
+        raise UsageError(f"--cues {text!r}: cue {(unknown or [''])[0]!r} is unknown;"
+                         f" allowed: 'all' or names joined by ',' from "
+                         f"{', '.join(CUE_NAMES)}")
+    if len(set(names)) != len(names):
+        raise UsageError(f"--cues {text!r} names a cue twice; allowed: each cue once")
+    return tuple(names)
+
+
+def parse_train_start(text: str) -> tuple[float, float]:
+    """'x,y' in m (north, east) -> a training start."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"--train-start {text!r} is not understood; allowed: 'x,y' "
+                         "in metres, e.g. --train-start=-50,-50") from None
+    if not all(abs(v) <= 1000.0 for v in (x, y)):
+        raise UsageError(f"--train-start {text!r} is out of range; allowed: -1000 "
+                         "to 1000 m each")
+    return (x, y)
+
+
+def train_spec(args: argparse.Namespace) -> StudySpec:
+    """The paper preset's S4 settings with the one cue set, start and seeds."""
+    base = preset("paper")
+    steps = args.steps if args.steps is not None else base.total_steps
+    chunk = min(base.chunk_steps, steps)
+    if steps % chunk:
+        raise UsageError(f"--steps {steps} is not a multiple of {chunk}; allowed: a "
+                         f"multiple of {chunk} (the checkpoint interval), or at most "
+                         f"{chunk}")
+    start = (S0_TRAIN_START if args.train_start is None
+             else parse_train_start(args.train_start))
+    seeds = args.seeds or base.s4_seeds
+    critic = args.critic or base.critic
+    spread = (base.train_heading_spread_deg if args.train_heading_spread_deg is None
+              else args.train_heading_spread_deg)
+    try:
+        return dataclasses.replace(
+            base, preset=COMMAND, total_steps=steps, chunk_steps=chunk, s0_seeds=0,
+            s4_seeds=seeds, s4_combos=(parse_cue_set(args.cues),),
+            s4_train_starts=(start,), train_heading_spread_deg=spread, critic=critic)
+    except ValueError as err:
+        raise UsageError(str(err)) from err
+
+
+def _resumed_spec(args: argparse.Namespace) -> StudySpec:
+    given = [f"--{o.replace('_', '-')}" for o in SPEC_OPTIONS
+             if getattr(args, o) is not None]
+    if given:
+        raise UsageError(f"{given[0]} with --resume: a resumed run keeps its own "
+                         "settings; allowed: --resume RUN_DIR alone")
+    own = RunDir.spec_of(args.resume)
+    try:
+        return StudySpec.from_dict(own)
+    except ValueError as err:
+        raise UsageError(f"{args.resume / MANIFEST}: {err}") from err
+
+
+def cmd_train(args: argparse.Namespace) -> None:
+    """Train one cue set's agents into a new folder (--out) or continue one."""
+    if args.resume is not None:
+        spec = _resumed_spec(args)
+        run = RunDir.open(args.resume, COMMAND, spec.to_dict())
+    else:
+        if args.cues is None:
+            raise UsageError("--cues is required for a new run; allowed: 'all' or "
+                             f"names joined by ',' from {', '.join(CUE_NAMES)}")
+        spec = train_spec(args)
+        out = args.out or Path("runs") / (
+            f"train-{cue_label(spec.s4_combos[0])}-{time.strftime('%Y%m%d-%H%M%S')}")
+        run = RunDir.create(out, COMMAND, spec.to_dict())
+    if is_main():
+        print(f"run folder: {run.path}", file=sys.stderr)
+    kept = run_train(run, spec)
+    if is_main():
+        for agent, (chunk, r) in enumerate(zip(kept["kept_chunk"],
+                                               kept["validation_R"], strict=True)):
+            print(f"agent {agent}: kept the snapshot after chunk {chunk}, "
+                  f"validation R {r:.0f} J/kg", file=sys.stderr)
+        print(f"done: fly them with 'glider-sweep evaluate {run.path} --out "
+              "FILE.csv'", file=sys.stderr)

@@ -1,0 +1,30 @@
+"""Saved agents for Python users: load a run's agents and fly them anywhere."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import agents
+from glider_jax.sharding import stack_trees
+from sweeps.spec import AgentSpec, eval_params
+from sweeps.stages.train import td3_config
+from sweeps.storage.policies import load_policies
+
+
+def load_agents(run_dir: str | Path) -> tuple[agents.Policy, list[AgentSpec]]:
+    """The saved agents of a run folder (or its agents/): (policy batch over the
+    agents, their table: group, cues, training start, seed). For Python users;
+    ``glider-sweep evaluate`` reads the same."""
+    path = Path(run_dir)
+    path = path / "agents" if (path / "agents").is_dir() else path
+    policy, table, _ = load_policies(path, td3_config)
+    return policy, table
+
+
+def flight_params(table: list[AgentSpec], start: tuple[float, float] = (-50.0, -50.0),
+                  **fields):
+    """EnvParams stacked over ``table``'s agents (n,): each agent's own cues live,
+    from ``start`` (m, north and east), with EnvParams ``fields`` changed (e.g.
+    ``updraft=GaussianUpdraft(w0=6.0)``); ready for agents.evaluate."""
+    return stack_trees([eval_params(start, a.cues).replace(**fields).validate()
+                        for a in table])
