@@ -46,11 +46,14 @@ from glider_jax.state import FlightState, ned_to_body_vector
 
 @struct.dataclass
 class EnvState:
-    """Flight state, controller integrals (2,) in rad s, and the agent step count."""
+    """Flight state, controller integrals (2,) in rad s, the agent step count and
+    the sensor noise on the 12 cues (SI units; zeros without noise)."""
 
     flight: FlightState
     integral: jax.Array
     step: jax.Array
+    cue_noise: jax.Array = struct.field(
+        default_factory=lambda: np.zeros(NUM_CUES, np.float32))
 
 
 @struct.dataclass
@@ -157,6 +160,24 @@ CRITIC_EXTRAS: dict[str, tuple[int, Any, Any]] = {
 DEFAULT_CRITIC_EXTRAS: tuple[str, ...] = ("altitude",)
 
 
+#: fold_in index of the reset key's stream for the first sensor noise draw.
+NOISE_STREAM = 1
+
+
+def next_cue_noise(params: EnvParams, noise: jax.Array, key: jax.Array
+                   ) -> jax.Array:
+    """The sensor noise (12,) one agent step later (SI units): the Gauss-Markov
+    update n' = a n + sqrt(1 - a^2) std xi, a = exp(-dt / T) (0 for T = 0), xi
+    standard normal from ``key``; stationary std is cue_noise_std."""
+    dtype = noise.dtype
+    corr = jnp.asarray(params.cue_noise_corr_time_s, dtype)
+    a = jnp.where(corr > 0.0, jnp.exp(-params.agent_step_s / jnp.where(
+        corr > 0.0, corr, 1.0)), 0.0)
+    xi = jax.random.normal(key, (NUM_CUES,), dtype)
+    std = jnp.asarray(params.cue_noise_std, dtype)
+    return a * noise + jnp.sqrt(1.0 - a * a) * std * xi
+
+
 class SoaringEnv:
     """The paper's soaring task; see the module docstring for the contract.
 
@@ -246,9 +267,15 @@ class SoaringEnv:
         params = params.replace(start_heading=params.start_heading
                                 + offset * params.start_heading_spread)
         flight = start_state(params)
+        dtype = flight.pos_ned.dtype
+        # a stream of its own, so the heading's draw is as without noise
+        noise = params.cue_noise_std * jax.random.normal(
+            jax.random.fold_in(key, NOISE_STREAM), (NUM_CUES,), dtype)
         state = EnvState(flight=flight, integral=zero_integral(flight.pos_ned),
-                         step=jnp.zeros((), jnp.int32))
-        return self.observe(params, self.cues(params, state)), state
+                         step=jnp.zeros((), jnp.int32),
+                         cue_noise=jnp.asarray(noise, dtype))
+        cues = self.cues(params, state)
+        return self.observe(params, cues + state.cue_noise), state
 
     def step_env(self, key, state: EnvState, action, params: EnvParams | None = None):
         """One agent step without auto-reset: (obs, state, r, term, trunc, info).
@@ -271,7 +298,8 @@ class SoaringEnv:
             setpoints, dt=params.agent_step_s / params.substeps,
             substeps=params.substeps,
         )
-        new_state = EnvState(flight=flight, integral=integral, step=state.step + 1)
+        new_state = EnvState(flight=flight, integral=integral, step=state.step + 1,
+                             cue_noise=next_cue_noise(params, state.cue_noise, key))
         cues = self.cues(params, new_state)
         reward = (specific_energy(params, flight.altitude, cues[CUE.V_a])
                   - specific_energy(params, state.flight.altitude,
@@ -280,8 +308,8 @@ class SoaringEnv:
         truncated = (new_state.step >= params.episode_steps) & ~terminated
         reward = jnp.where(jnp.isfinite(reward), reward, 0.0)
         info = self._info(params, cues, flight, setpoints, new_state)
-        return (self.observe(params, cues), new_state, reward, terminated, truncated,
-                info)
+        return (self.observe(params, cues + new_state.cue_noise), new_state, reward,
+                terminated, truncated, info)
 
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
         """One agent step; resets when the episode ends (gymnax auto-reset)."""

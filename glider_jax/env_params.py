@@ -35,6 +35,13 @@ class EnvParams:
 
     cue_mask (12,): 1 where the observation shows the live cue, 0 where it shows
     cue_fixed (12,), in observation units (a_w and tau scaled by K = 100).
+    cue_noise_std (12,): sensor noise added to each live cue before it is
+    observed, in the cue's SI unit (rad/s, m/s, rad; a_w in m/s^2, tau in m/s),
+    a first-order Gauss-Markov process with correlation time
+    cue_noise_corr_time_s (s; 0 = white, independent each agent step), drawn
+    from the step key (its stationary value from the reset key). Zero by
+    default: the paper's noiseless cues. The privileged critic's observation
+    and info["cues_si"] stay clean.
     """
 
     airframe: Airframe = Airframe()
@@ -49,6 +56,9 @@ class EnvParams:
     start_heading_spread: float = 0.0
     cue_mask: np.ndarray = struct.field(default_factory=lambda: np.ones(NUM_CUES))
     cue_fixed: np.ndarray = struct.field(default_factory=lambda: np.zeros(NUM_CUES))
+    cue_noise_std: np.ndarray = struct.field(
+        default_factory=lambda: np.zeros(NUM_CUES))
+    cue_noise_corr_time_s: float = 0.0
     pitch_limit: float = PAPER_PITCH_LIMIT  # rad, setpoint for action +-1
     roll_limit: float = PAPER_ROLL_LIMIT  # rad
     min_altitude: float = 20.0  # m, paper section 2.3.3
@@ -77,6 +87,11 @@ class EnvParams:
         check_shape("EnvParams.cue_fixed", self.cue_fixed, (NUM_CUES,))
         check_mask_values("EnvParams.cue_mask", self.cue_mask)
         check_range("EnvParams.cue_fixed", self.cue_fixed, low=-1e6, high=1e6)
+        check_shape("EnvParams.cue_noise_std", self.cue_noise_std, (NUM_CUES,))
+        check_range("EnvParams.cue_noise_std", self.cue_noise_std, low=0.0,
+                    high=100.0)
+        check_range("EnvParams.cue_noise_corr_time_s", self.cue_noise_corr_time_s,
+                    low=0.0, high=1e4)
         self._validate_envelope()
         self._validate_timing()
         return self
