@@ -1,0 +1,222 @@
+"""Air drawn anew for every episode (domain randomisation), beyond the paper.
+
+``VariedAirEnv`` is SoaringEnv whose reset draws the episode's air and cue noise
+from its key (``draw_air``) and keeps them in the state, so every step of the
+episode flies the same drawn air; its step auto-resets into a new draw. The draw
+(``AirDistribution``, every number a choice, named in the field comments):
+1 to ``max_thermals`` thermals, the first at the origin (the paper's centre) and
+the others 100-200 m from it in random directions, strengths and radii uniform in
+their ranges, Gedeon's sink-ring profile with probability ``p_gedeon`` (else the
+paper's Gaussian), a horizontal wind of uniform speed and direction in which the
+thermals drift as bubbles, MIL-F-8785C Dryden gusts (a frozen field, moderate
+intensity at 100 m times a uniform factor) and white cue noise of a uniform
+multiple of TYPICAL_CUE_NOISE.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from glider_jax.env import EnvState, SoaringEnv
+from glider_jax.env_params import EnvParams
+from glider_jax.thermals import (
+    GAUSSIAN_MAX_SLOPE,
+    GEDEON_MAX_SLOPE,
+    ThermalField,
+)
+from glider_jax.turbulence import dryden_turbulence
+
+#: Sensor noise std per cue in SI units, about a hobby-grade IMU, pitot and
+#: variometer (rad/s for p, q, r; m/s for V_h, V_a; rad for alpha, beta, theta,
+#: roll; m/s^2 for a_w; m/s for V_w and tau). A choice, not a measured sensor.
+TYPICAL_CUE_NOISE = np.array([0.02, 0.02, 0.02, 0.3, 0.3, 0.02, 0.02, 0.01, 0.01,
+                              0.05, 0.2, 0.05])
+
+
+@dataclasses.dataclass(frozen=True)
+class AirDistribution:
+    """What ``draw_air`` draws from (SI units; static, hashable)."""
+
+    max_thermals: int = 3
+    w0: tuple[float, float] = (5.0, 10.0)  # m/s, uniform
+    radius: tuple[float, float] = (35.0, 65.0)  # m, uniform
+    others_distance: tuple[float, float] = (100.0, 200.0)  # m from the origin
+    p_gedeon: float = 0.5
+    max_wind: float = 4.0  # m/s, uniform speed, uniform direction
+    max_turbulence: float = 1.0  # times the moderate Dryden amplitude at 100 m
+    max_noise: float = 2.0  # times TYPICAL_CUE_NOISE
+    turbulence_modes: int = 64
+
+
+@struct.dataclass
+class DrawnAir:
+    """One episode's air: the thermals as Gaussian and as Gedeon fields (one of
+    the two weighted 1 by ``gedeon``, 0 or 1) plus a frozen Dryden gust."""
+
+    gaussian: ThermalField
+    gedeon_field: ThermalField
+    gedeon: jax.Array
+    gust: object
+
+    def wind_ned(self, pos_ned: jax.Array, t: jax.Array) -> jax.Array:
+        g = jnp.asarray(self.gedeon, pos_ned.dtype)
+        return ((1.0 - g) * self.gaussian.wind_ned(pos_ned, t)
+                + g * self.gedeon_field.wind_ned(pos_ned, t)
+                + self.gust.gust_ned(jnp.asarray(t, pos_ned.dtype)
+                                     ).astype(pos_ned.dtype))
+
+    def updraft_bounds(self):
+        """The strongest thermal's peak and slope (thermals lie apart) widened
+        by 3 sigma of the gust's vertical axis."""
+        w0 = jnp.abs(jnp.asarray(self.gaussian.w0))
+        radius = jnp.asarray(self.gaussian.radius)
+        slope = jnp.maximum(GAUSSIAN_MAX_SLOPE, GEDEON_MAX_SLOPE)
+        sigma_w = jnp.asarray(self.gust.amplitude)[..., 2] * jnp.sqrt(
+            self.gust.omega.shape[-1] / 2.0)
+        return jnp.max(w0) + 3.0 * sigma_w, jnp.max(w0 * slope / radius)
+
+
+def _thermals(dist: AirDistribution, key: jax.Array) -> dict:
+    """Centres, strengths and radii (max_thermals,), unused thermals at w0 = 0."""
+    n = dist.max_thermals
+    k_count, k_dir, k_dist, k_w0, k_r = jax.random.split(key, 5)
+    count = jax.random.randint(k_count, (), 1, n + 1)
+    angle = jax.random.uniform(k_dir, (n,), maxval=2.0 * jnp.pi)
+    distance = jax.random.uniform(k_dist, (n,), minval=dist.others_distance[0],
+                                  maxval=dist.others_distance[1])
+    distance = distance.at[0].set(0.0)
+    w0 = jax.random.uniform(k_w0, (n,), minval=dist.w0[0], maxval=dist.w0[1])
+    return {"x_c": distance * jnp.cos(angle), "y_c": distance * jnp.sin(angle),
+            "w0": jnp.where(jnp.arange(n) < count, w0, 0.0),
+            "radius": jax.random.uniform(k_r, (n,), minval=dist.radius[0],
+                                         maxval=dist.radius[1])}
+
+
+def draw_air(dist: AirDistribution, key: jax.Array) -> tuple[DrawnAir, jax.Array]:
+    """(the episode's air, its cue noise std (12,) in SI units) from ``key``."""
+    k_th, k_prof, k_wind, k_dir, k_turb, k_scale, k_noise = jax.random.split(key, 7)
+    th = _thermals(dist, k_th)
+    speed = jax.random.uniform(k_wind, (), maxval=dist.max_wind)
+    heading = jax.random.uniform(k_dir, (), maxval=2.0 * jnp.pi)
+    wind = {"north": speed * jnp.cos(heading), "east": speed * jnp.sin(heading)}
+    gaussian = ThermalField(**th, **wind, profile="gaussian", drift="bubble")
+    gedeon = ThermalField(**th, **wind, profile="gedeon", drift="bubble")
+    gust = dryden_turbulence(k_turb, None, "moderate",
+                             n_modes=dist.turbulence_modes)
+    scale = jax.random.uniform(k_scale, (), maxval=dist.max_turbulence)
+    gust = gust.replace(amplitude=gust.amplitude * scale)
+    is_gedeon = (jax.random.uniform(k_prof, ()) < dist.p_gedeon).astype(
+        jnp.float32)
+    noise = jax.random.uniform(k_noise, (), maxval=dist.max_noise) * jnp.asarray(
+        TYPICAL_CUE_NOISE, jnp.float32)
+    return DrawnAir(gaussian, gedeon, is_gedeon, gust), noise
+
+
+@struct.dataclass
+class VariedAirState:
+    """SoaringEnv's state, the episode's drawn air and cue noise std."""
+
+    env: EnvState
+    air: DrawnAir
+    noise_std: jax.Array
+
+
+def widest_air(dist: AirDistribution) -> DrawnAir:
+    """The air whose bounds bound every draw's: the strongest, narrowest
+    thermal and the strongest gust (the observation space's scaling)."""
+    air, _ = draw_air(dist, jax.random.PRNGKey(0))
+    n = dist.max_thermals
+    strongest = {"w0": jnp.full((n,), dist.w0[1]),
+                 "radius": jnp.full((n,), dist.radius[0])}
+    gust = dryden_turbulence(jax.random.PRNGKey(0), None, "moderate",
+                             n_modes=dist.turbulence_modes)
+    return air.replace(gaussian=air.gaussian.replace(**strongest),
+                       gedeon_field=air.gedeon_field.replace(**strongest),
+                       gust=gust.replace(amplitude=gust.amplitude
+                                         * dist.max_turbulence))
+
+
+class VariedAirEnv:
+    """SoaringEnv in air drawn per episode (module docstring); the same contract
+    (gymnax 1.x keys, the privileged critic observation, raw ``step_env``)."""
+
+    num_actions = SoaringEnv.num_actions
+
+    def __init__(self, distribution: AirDistribution = AirDistribution(),
+                 critic_extras: tuple[str, ...] | None = None):
+        self.inner = (SoaringEnv() if critic_extras is None
+                      else SoaringEnv(critic_extras))
+        self.distribution = distribution
+        self._widest = widest_air(distribution)
+
+    def __eq__(self, other: object) -> bool:
+        return (type(other) is type(self) and other.inner == self.inner
+                and other.distribution == self.distribution)
+
+    def __hash__(self) -> int:
+        return hash((type(self), self.inner, self.distribution))
+
+    @property
+    def default_params(self) -> EnvParams:
+        return self.inner.default_params
+
+    def _bounds_params(self, params: EnvParams) -> EnvParams:
+        return params.replace(updraft=self._widest)
+
+    def observation_space(self, params: EnvParams):
+        return self.inner.observation_space(self._bounds_params(params))
+
+    def action_space(self, params: EnvParams):
+        return self.inner.action_space(params)
+
+    def critic_observation_space(self, params: EnvParams):
+        return self.inner.critic_observation_space(self._bounds_params(params))
+
+    @staticmethod
+    def _episode(params: EnvParams, state: VariedAirState) -> EnvParams:
+        return params.replace(updraft=state.air, cue_noise_std=state.noise_std)
+
+    def critic_observation(self, params: EnvParams | None, state: VariedAirState):
+        params = self.default_params if params is None else params
+        return self.inner.critic_observation(self._episode(params, state),
+                                             state.env)
+
+    def reset(self, key: jax.Array, params: EnvParams | None = None):
+        """The episode's air and noise from fold_in(key, 2), then SoaringEnv's
+        reset (heading draw and noise) from ``key`` itself."""
+        params = self.default_params if params is None else params
+        air, noise = draw_air(self.distribution, jax.random.fold_in(key, 2))
+        state = VariedAirState(env=EnvState(None, None, None), air=air,
+                               noise_std=noise)
+        obs, env_state = self.inner.reset(key, self._episode(params, state))
+        return obs, state.replace(env=env_state)
+
+    def step_env(self, key, state: VariedAirState, action, params=None):
+        """One agent step in the episode's air, without auto-reset."""
+        params = self.default_params if params is None else params
+        obs, env_state, reward, terminated, truncated, info = self.inner.step_env(
+            key, state.env, action, self._episode(params, state))
+        return (obs, state.replace(env=env_state), reward, terminated, truncated,
+                info)
+
+    def step(self, key, state: VariedAirState, action, params=None):
+        """One agent step; at the episode's end a reset into new air (gymnax)."""
+        params = self.default_params if params is None else params
+        key_step, key_reset = jax.random.split(key)
+        obs, new_state, reward, terminated, truncated, info = self.step_env(
+            key_step, state, action, params)
+        obs_reset, state_reset = self.reset(key_reset, params)
+        done = terminated | truncated
+        info = dict(info, final_observation=obs, terminated=terminated,
+                    truncated=truncated,
+                    final_critic_observation=self.critic_observation(params,
+                                                                     new_state))
+        state_out = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_reset,
+                                 new_state)
+        return (jnp.where(done, obs_reset, obs), state_out, reward, terminated,
+                truncated, info)
