@@ -30,6 +30,14 @@ S4_COMBOS: tuple[tuple[str, ...], ...] = (
 )
 #: The critics a study may train (agents.TD3Config.critic).
 CRITICS: tuple[str, ...] = ("privileged", "symmetric")
+#: The training airs a study may use (StudySpec.air).
+AIRS: tuple[str, ...] = ("paper", "varied")
+#: S5's air conditions (sweeps.stages.robust.CONDITIONS, in this order); named
+#: here so the command line lists them without importing the simulator.
+AIR_CONDITIONS: tuple[str, ...] = (
+    "paper", "gedeon", "allen-100m", "allen-300m", "two-thermals", "four-thermals",
+    "wind-2", "wind-4", "turbulence-light", "turbulence-moderate", "noise-low",
+    "noise-high")
 #: The five candidate fixed values of a held cue (paper section 3.1).
 FIXED_CHOICES: tuple[str, ...] = ("max", "min", "median", "mean", "zero")
 ALL_CUES: tuple[str, ...] = CUE_NAMES
@@ -120,12 +128,19 @@ class StudySpec:
     #: 12 cues unmasked and the altitude, glider_jax.SoaringEnv.critic_observation)
     #: or "symmetric" (the actor's own cues, as in the paper).
     critic: str = "privileged"
+    #: The training air: "paper" (the Gaussian of eq. 5) or "varied" (drawn per
+    #: episode, glider_jax.varied_air: domain randomisation, beyond the paper).
+    #: Validation and evaluation flights fly the paper's air either way.
+    air: str = "paper"
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
         if not 0.0 <= spread <= 180.0:
             raise ValueError(f"train_heading_spread_deg = {spread!r} is out of range;"
                              " allowed: 0 to 180 (degrees)")
+        if self.air not in AIRS:
+            raise ValueError(f"air = {self.air!r} is unknown; allowed: "
+                             f"{', '.join(AIRS)}")
         if self.critic not in CRITICS:
             raise ValueError(f"critic = {self.critic!r} is unknown; allowed: "
                              f"{', '.join(CRITICS)}")
@@ -189,7 +204,7 @@ PRESETS: dict[str, StudySpec] = {
 #: Fields a saved spec may lack (added after the first runs), and the value the
 #: runs that lacked them used.
 _OPTIONAL_FIELDS: dict[str, object] = {"eval_starts": list(range(len(EVAL_STARTS))),
-                                       "critic": "symmetric"}
+                                       "critic": "symmetric", "air": "paper"}
 
 
 def _check_fields(d: dict) -> None:

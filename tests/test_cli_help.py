@@ -28,7 +28,7 @@ SUBCOMMANDS = sorted(_subparsers())
 
 
 def test_every_sub_command_is_listed():
-    assert SUBCOMMANDS == ["animate", "evaluate", "optimum", "paper", "train"]
+    assert SUBCOMMANDS == ["animate", "evaluate", "optimum", "paper", "robust", "train"]
 
 
 @pytest.mark.parametrize("name", SUBCOMMANDS)
@@ -69,3 +69,25 @@ def test_presets_in_help_and_error_are_the_presets(tmp_path, capsys):
     assert main(["paper", "--preset", "nope", "--out", str(tmp_path / "new")]) == 2
     assert not (tmp_path / "new").exists()
     assert f"allowed: {names}" in capsys.readouterr().err
+
+
+def test_parsing_starts_no_jax_backend():
+    """The parser of every sub-command imports nothing that starts XLA (a module
+    computing with jnp at import would), so start() can still ask for one CPU
+    device per core: a fresh process parses, then sees no backend up."""
+    import subprocess
+    import sys
+
+    code = "\n".join([
+        "from sweeps.cli import build_parser",
+        "from jax._src import xla_bridge",
+        "p = build_parser()",
+        f"for name in {SUBCOMMANDS!r}:",
+        "    try:",
+        "        p.parse_args([name, '--out', 'x'])",
+        "    except ValueError:",  # a usage error, as a bad line gives
+        "        pass",
+        "assert not xla_bridge.backends_are_initialized(), 'backend started'"])
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr

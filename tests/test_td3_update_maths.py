@@ -256,3 +256,29 @@ def test_stored_terminations_keep_their_final_obs():
     np.testing.assert_array_equal(b.next_obs[:12, 0], t + 1)
     np.testing.assert_array_equal(b.terminated[:12], t + 1 == 5)
     np.testing.assert_array_equal(b.reward[:12], 0.5)  # 1 per step, scaled
+
+
+def test_lr_final_fraction_falls_linearly_over_the_updates():
+    """TD3Config.lr_final_fraction: Adam's step size goes from learning_rate to
+    that fraction of it over the critic's updates (total - warm-up) and the
+    actor's (a policy_delay-th of them); None keeps it constant."""
+    import optax
+
+    import agents
+    from agents.td3 import _rate
+
+    config = agents.TD3Config(total_steps=4000, learning_starts=1000,
+                              learning_rate=1e-3, lr_final_fraction=0.1)
+    critic = _rate(config, 3000)
+    assert float(critic(0)) == pytest.approx(1e-3)
+    assert float(critic(1500)) == pytest.approx(0.55e-3)
+    assert float(critic(3000)) == pytest.approx(1e-4)
+    # one Adam step of a unit gradient moves a parameter by about the step size
+    tx = optax.adam(critic)
+    state = tx.init(jnp.zeros(()))
+    for _ in range(3000):
+        step, state = tx.update(jnp.ones(()), state)
+    assert float(step) == pytest.approx(-1e-4, rel=1e-3)
+    assert _rate(config.replace(lr_final_fraction=None), 3000) == 1e-3
+    with pytest.raises(ValueError, match="lr_final_fraction = 0.0"):
+        agents.validate_config(config.replace(lr_final_fraction=0.0), ENV, PARAMS)

@@ -268,7 +268,7 @@ def fig16_retrained(summary: dict, folder: Path) -> None:
     _save(fig, folder, "fig16_retrained.png",
           "bar: mean over a training start's seeds, with its 95 % bootstrap "
           "interval; dot: one seed; star: the seed kept by validation R (the "
-          "paper's figure); diamond: mean over all the cue set's agents with its "
+          "paper's figure);\ndiamond: mean over all the cue set's agents with its "
           "95 % interval. Paper's best: " + ", ".join(paper.S4_RANKING_TOP))
 
 

@@ -152,6 +152,8 @@ def _files(run_path: Path) -> list[str]:
             ("results.json", "the rows and every summary of this report"),
             ("trajectories.npz", "the reference, S4 and B3 flights, per step"),
             ("optimum/optimum.csv", "B2 per evaluation start"),
+            ("agents/", "the kept policies (`glider-sweep evaluate`, "
+                        "`sweeps.load_agents`)"),
             ("figures/", "the figures")]
     lines = []
     for name, what in rows:
@@ -269,8 +271,10 @@ def _preview(spec: dict) -> list[str]:
             "`glider-sweep paper --preset paper`.", ""]
 
 
-def write_report(run_path: Path) -> Path:
-    """Write run_path/report.md from results.json and the manifest."""
+def write_report(run_path: Path, out: Path | None = None) -> Path:
+    """Write report.md from run_path's results.json and manifest into ``out``
+    (default run_path; its Files section lists what ``out`` holds)."""
+    out = run_path if out is None else out
     summary = json.loads((run_path / "results.json").read_text())["summary"]
     manifest = json.loads((run_path / "manifest.json").read_text())
     optimum = optimum_by_start(run_path)
@@ -320,7 +324,7 @@ def write_report(run_path: Path) -> Path:
               "measured inputs only).", "",
               *_yardsticks(summary, optimum), "",
               "## Where we agree and where we differ", "", *_verdicts(summary),
-              "", "## Files", "", *_files(run_path), ""]
-    path = run_path / "report.md"
+              "", "## Files", "", *_files(out), ""]
+    path = out / "report.md"
     atomic_write_text(path, "\n".join(lines))
     return path

@@ -5,6 +5,7 @@
                      [--critic privileged|symmetric] [--out DIR | --resume RUN_DIR]
   glider-sweep evaluate CHECKPOINT_DIR [--starts ...] [--updraft ...] --out CSV
   glider-sweep optimum --out DIR [--restarts N]
+  glider-sweep robust RUN_DIR [--conditions all] --out DIR | --resume DIR
   glider-sweep animate RUN_DIR [--agent N] [--start K[,K]] --out flight.gif
 
 Bad input prints one line naming the problem and what is allowed, exits with
@@ -143,11 +144,49 @@ def _train_parser(sub) -> None:
     train.add_argument("--critic", default=None, choices=_critics(),
                        help="what the critics see in training (see 'paper "
                             f"--help') (default: {base.critic})")
+    train.add_argument("--air", default=None, choices=("paper", "varied"),
+                       help="training air: 'paper' (the Gaussian, eq. 5) or "
+                            "'varied' (drawn anew each episode: 1-3 Gaussian or "
+                            "Gedeon thermals, wind with drift, Dryden gusts, cue "
+                            "noise; glider_jax.varied_air); validation flies the "
+                            f"paper's air (default: {base.air})")
     train.add_argument("--train-heading-spread-deg", type=_number, default=None,
                        metavar="DEG",
                        help="training starts head within +-this of +x, in degrees "
                             f"(0 to 180) (default: {base.train_heading_spread_deg:g})")
     _where(train, "runs/train-CUES-YYYYmmdd-HHMMSS")
+
+
+def _robust_parser(sub) -> None:
+    """glider-sweep robust: S5 (sweeps.cli.robust)."""
+    from sweeps.spec import AIR_CONDITIONS as NAMES
+
+    rob = sub.add_parser(
+        "robust", help="S5: every agent, B3 and B2 in real air",
+        description="Fly every saved agent of a run, the classical pilot (B3) and "
+                    "the optimum (B2) from the eight evaluation starts in a table "
+                    "of air conditions (Gedeon and Allen thermals, several "
+                    "thermals, wind with drift, Dryden turbulence, cue noise); "
+                    "write robust.csv, optimum.csv, summary.json, robust.png and "
+                    "report.md (which cue sets keep their rank, which collapse) "
+                    "into a new folder. docs/study.md, S5.")
+    rob.add_argument("run", type=Path, nargs="?", default=None, metavar="RUN_DIR",
+                     help="a run folder with saved agents (or its agents/) "
+                          "(required for a new folder)")
+    rob.add_argument("--conditions", default="all", metavar="NAMES",
+                     help="'all' or names joined by ',' from " + ", ".join(NAMES)
+                          + " (the paper's air is always flown, first)")
+    rob.add_argument("--restarts", type=_count, default=8, metavar="N",
+                     help="B2's random restarts per start and condition")
+    rob.add_argument("--iterations", type=_count, default=None, metavar="N",
+                     help="B2's coarse Adam steps (default: pilots.optimum's)")
+    rob.add_argument("--fine-iterations", type=_count, default=None, metavar="N",
+                     help="B2's fine Adam steps (default: pilots.optimum's)")
+    rob.add_argument("--optimum-from", type=Path, default=None, metavar="DIR",
+                     help="take B2 from an earlier robust folder (the same "
+                          "conditions and seed fly the same air) instead of "
+                          "optimising again")
+    _where(rob, "none, one of --out and --resume is required")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -213,6 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
     opt.add_argument("--restarts", type=_count, default=64, metavar="N",
                      help="random restarts of the search per start (an integer >= "
                           "1; more restarts give a tighter bound)")
+    _robust_parser(sub)
     anim = sub.add_parser(
         "animate", help="a 3-D animation of one agent's flights",
         description="Fly one saved agent of a run from evaluation starts and write "
@@ -262,6 +302,10 @@ def main(argv: list[str] | None = None) -> int:
             from sweeps.cli.evaluate import cmd_evaluate
 
             cmd_evaluate(args)
+        elif args.command == "robust":
+            from sweeps.cli.robust import cmd_robust
+
+            cmd_robust(args)
         elif args.command == "animate":
             from sweeps.cli.animate import cmd_animate
 

@@ -17,7 +17,7 @@ from sweeps.study import run_train
 COMMAND = "train"
 #: The options that define a new run (a resumed run keeps its own).
 SPEC_OPTIONS = ("cues", "seeds", "steps", "train_start", "critic",
-                "train_heading_spread_deg")
+                "train_heading_spread_deg", "air")
 
 
 def parse_cue_set(text: str) -> tuple[str, ...]:
@@ -67,7 +67,8 @@ def train_spec(args: argparse.Namespace) -> StudySpec:
         return dataclasses.replace(
             base, preset=COMMAND, total_steps=steps, chunk_steps=chunk, s0_seeds=0,
             s4_seeds=seeds, s4_combos=(parse_cue_set(args.cues),),
-            s4_train_starts=(start,), train_heading_spread_deg=spread, critic=critic)
+            s4_train_starts=(start,), train_heading_spread_deg=spread, critic=critic,
+            air=args.air or base.air)
     except ValueError as err:
         raise UsageError(str(err)) from err
 

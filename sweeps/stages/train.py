@@ -16,6 +16,7 @@ import numpy as np
 import agents
 from glider_jax import SoaringEnv
 from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
+from glider_jax.varied_air import VariedAirEnv
 from sweeps.distributed import AGENT_AXIS, agent_mesh, sync, to_host
 from sweeps.spec import AgentSpec, StudySpec, eval_params
 from sweeps.storage import checkpoints
@@ -40,6 +41,13 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
                             **STUDY_TD3)
 
 
+def training_env(spec: StudySpec):
+    """SoaringEnv, or in varied air VariedAirEnv (a new draw each episode)."""
+    if spec.air == "varied":
+        return VariedAirEnv()
+    return SoaringEnv()
+
+
 def train_params(spec: StudySpec, agent: AgentSpec):
     """EnvParams of an agent's training episodes (its start, cues, heading spread)."""
     spread = spec.train_heading_spread_deg * np.pi / 180.0
@@ -57,7 +65,7 @@ class BatchTrainer:
     """Compiled init and chunk functions over the agents' batch axis."""
 
     def __init__(self, spec: StudySpec, env=None):
-        self.spec, self.env = spec, env or SoaringEnv()
+        self.spec, self.env = spec, env or training_env(spec)
         self.config = td3_config(spec)
         self.table = spec.agents()
         self.params = stack_trees([train_params(spec, a) for a in self.table])

@@ -1,0 +1,136 @@
+"""S5's summary, figure and report section from robust.csv (sweeps.stages.robust):
+per air condition and pilot (each cue set's agents, the classical pilot), the
+mean R over agents and starts against the optimum's, and whether each cue set
+keeps the rank it has in the paper's air."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from sweeps.analysis.intervals import mean_interval
+
+CLASSICAL = "classical (B3)"
+#: A cue set collapses in a condition where its R / optimum falls below this
+#: fraction of its R / optimum in the paper's air.
+COLLAPSE = 0.5
+
+
+def table(rows: list[dict], optimum: dict[str, np.ndarray], conditions
+          ) -> dict[str, dict[str, dict]]:
+    """{pilot: {condition: {"R", "low", "high", "fraction"}}}: mean over the
+    pilot's agents of each agent's mean R over the starts, its 95 % interval,
+    and that mean over the optimum's mean over the same starts."""
+    per_agent: dict[tuple, list[float]] = defaultdict(list)
+    for r in rows:
+        pilot = CLASSICAL if r["agent_group"] == "B3" else r["agent_cues"]
+        per_agent[(pilot, r["stage"], r["agent"])].append(r["R"])
+    by: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for (pilot, cond, _), rs in per_agent.items():
+        by[pilot][cond].append(float(np.mean(rs)))
+    out: dict[str, dict[str, dict]] = {}
+    for pilot, conds in by.items():
+        out[pilot] = {}
+        for i, cond in enumerate(c for c in conditions if c in conds):
+            mean, low, high = mean_interval(conds[cond], seed=i)
+            opt = float(np.mean(optimum[cond]))
+            out[pilot][cond] = {"R": mean, "low": low, "high": high,
+                                "fraction": mean / opt, "optimum": opt}
+    return out
+
+
+def ranks(summary: dict, conditions) -> dict[str, dict[str, int]]:
+    """{condition: {cue set: rank by mean R, 1 = best}} over the agents' cue sets."""
+    out = {}
+    for cond in conditions:
+        scored = [(p, v[cond]["R"]) for p, v in summary.items()
+                  if p != CLASSICAL and cond in v]
+        scored.sort(key=lambda pv: -pv[1])
+        out[cond] = {p: i + 1 for i, (p, _) in enumerate(scored)}
+    return out
+
+
+def verdicts(summary: dict, conditions) -> list[str]:
+    """Per cue set: its paper rank, the conditions where its rank changes, and
+    where it collapses (R / optimum below COLLAPSE of its paper value)."""
+    rk = ranks(summary, conditions)
+    base = conditions[0]
+    lines = []
+    for pilot in sorted(rk[base], key=rk[base].get):
+        moved = [f"{c} {rk[c][pilot]}" for c in conditions[1:]
+                 if rk[c].get(pilot) != rk[base][pilot]]
+        frac0 = summary[pilot][base]["fraction"]
+        fell = [c for c in conditions[1:] if c in summary[pilot]
+                and summary[pilot][c]["fraction"] < COLLAPSE * frac0]
+        lines.append(
+            f"- {pilot}: rank {rk[base][pilot]} in the paper's air "
+            f"({frac0:.2f} of the optimum); "
+            + (f"rank elsewhere: {', '.join(moved)}" if moved else
+               "the same rank in every condition")
+            + "; " + (f"collapses (below {COLLAPSE:.0%} of its paper fraction) in "
+                      f"{', '.join(fell)}" if fell else "collapses nowhere") + ".")
+    return lines
+
+
+def report_section(summary: dict, conditions, descriptions: dict[str, str]
+                   ) -> list[str]:
+    """The markdown of S5: conditions, the table, and the verdicts."""
+    pilots = sorted((p for p in summary if p != CLASSICAL),
+                    key=lambda p: -summary[p][conditions[0]]["R"]) + [CLASSICAL]
+    lines = ["## S5: robustness in real air", "",
+             "Each pilot flies the eight evaluation starts in each condition; a "
+             "cue set's cell is the mean over its agents (all seeds and training "
+             "starts) of each agent's mean R over the starts, J/kg, and that "
+             "over the optimum's (B2) mean R over the same starts and air; the "
+             "classical pilot (B3) flies once per start.", "",
+             "| condition | what |", "|---|---|"]
+    lines += [f"| {c} | {descriptions[c]} |" for c in conditions]
+    lines += ["", "| pilot | " + " | ".join(conditions) + " |",
+              "|---|" + "---:|" * len(conditions)]
+    for p in pilots:
+        cells = [f"{summary[p][c]['R']:,.0f} ({summary[p][c]['fraction']:.2f})"
+                 if c in summary[p] else "-" for c in conditions]
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    any_pilot = next(iter(summary.values()))
+    lines.append("| optimum (B2) | " + " | ".join(
+        f"{any_pilot[c]['optimum']:,.0f}" for c in conditions) + " |")
+    lines += ["", "R in J/kg (R / optimum).", "", "Ranks and collapses (a cue set "
+              f"collapses where its R / optimum falls below {COLLAPSE:.0%} of its "
+              "value in the paper's air):", "", *verdicts(summary, conditions), ""]
+    return lines
+
+
+def figure(summary: dict, conditions, path: Path) -> None:
+    """A heat map: R / optimum per pilot (rows) and condition (columns)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pilots = sorted((p for p in summary if p != CLASSICAL),
+                    key=lambda p: -summary[p][conditions[0]]["R"]) + [CLASSICAL]
+    grid = np.array([[summary[p].get(c, {}).get("fraction", np.nan)
+                      for c in conditions] for p in pilots])
+    fig, ax = plt.subplots(figsize=(1.0 * len(conditions) + 3, 0.42 * len(pilots)
+                                    + 2.2))
+    im = ax.imshow(grid, cmap="viridis", vmin=min(0.0, np.nanmin(grid)), vmax=1.0,
+                   aspect="auto")
+    for i in range(len(pilots)):
+        for j in range(len(conditions)):
+            if np.isfinite(grid[i, j]):
+                ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center",
+                        fontsize=7, color="w" if grid[i, j] < 0.6 else "k")
+    ax.set_xticks(range(len(conditions)), conditions, rotation=40, ha="right",
+                  fontsize=8)
+    ax.set_yticks(range(len(pilots)), pilots, fontsize=8)
+    fig.colorbar(im, ax=ax, label="R / optimum (B2)")
+    ax.set_title("S5: mean R over agents and the eight starts / the optimum's, per "
+                 "air condition", fontsize=10)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.text(0.5, 0.01, "cell: a cue set's agents (rows sorted by R in the paper's "
+             "air) or the classical pilot; colour and number: R / optimum",
+             ha="center", fontsize=8, color="0.25")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,139 @@
+"""glider-sweep robust: S5, a run's agents, B3 and B2 in a table of real air."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from sweeps.analysis import robust as analysis
+from sweeps.distributed import is_main, sync
+from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS
+from sweeps.stages import robust
+from sweeps.stages.train import td3_config
+from sweeps.storage.atomic import atomic_write_text
+from sweeps.storage.policies import load_policies, read_agents
+from sweeps.storage.results import read_csv, write_csv, write_json
+from sweeps.storage.rundir import RunDir, UsageError
+
+COMMAND = "robust"
+CONDITIONS = "conditions"
+
+
+def parse_conditions(text: str) -> tuple[str, ...]:
+    """'all' or names joined by ',' -> condition names (the paper's air first)."""
+    if text == "all":
+        return AIR_CONDITIONS
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    unknown = [n for n in names if n not in AIR_CONDITIONS]
+    if unknown or not names:
+        raise UsageError(f"--conditions {text!r}: {(unknown or [''])[0]!r} is unknown;"
+                         f" allowed: 'all' or names joined by ',' from "
+                         f"{', '.join(AIR_CONDITIONS)}")
+    return ("paper",) + tuple(n for n in names if n != "paper")
+
+
+def _folder(path: Path) -> Path:
+    return path / "agents" if (path / "agents").is_dir() else path
+
+
+def cmd_robust(args: argparse.Namespace) -> None:
+    """Fly every condition into a new folder (--out) or continue one (--resume)."""
+    if args.resume is not None:
+        spec = RunDir.spec_of(args.resume) or {}
+        run = RunDir.open(args.resume, COMMAND, spec)
+    else:
+        if args.run is None or args.out is None:
+            raise UsageError("RUN_DIR and --out DIR are required for a new folder "
+                             "(or --resume DIR alone); allowed: a run folder with "
+                             "saved agents and a new folder")
+        read_agents(_folder(args.run))  # refuses a folder without agents, early
+        spec = {"preset": COMMAND, "run": str(args.run.resolve()),
+                "conditions": list(parse_conditions(args.conditions)),
+                "restarts": args.restarts, "iterations": args.iterations,
+                "fine_iterations": args.fine_iterations, "seed": 0,
+                "optimum_from": (None if args.optimum_from is None
+                                 else str(args.optimum_from.resolve()))}
+        if spec["optimum_from"] is not None:
+            _check_optimum_from(Path(spec["optimum_from"]), spec["conditions"])
+        run = RunDir.create(args.out, COMMAND, spec)
+    if is_main():
+        print(f"folder: {run.path}", file=sys.stderr)
+    policy, table, _ = load_policies(_folder(Path(spec["run"])), td3_config)
+    by_name = {c.name: c for c in robust.CONDITIONS}
+    for name in spec["conditions"]:
+        if not run.done(f"{COMMAND}:{name}"):
+            t0 = time.perf_counter()
+            _condition(run, by_name[name], policy, table, spec)
+            run.finish(f"{COMMAND}:{name}", time.perf_counter() - t0)
+            sync(f"robust {name}")
+    if is_main():
+        _write_outputs(run, spec)
+        print(f"done: {run.path / 'report.md'}", file=sys.stderr)
+
+
+def _condition(run: RunDir, condition, policy, table, spec: dict) -> None:
+    """One condition's rows and optimum, in conditions/NAME.csv and .json."""
+    key = jax.random.fold_in(jax.random.PRNGKey(spec["seed"]),
+                             robust.NAMES.index(condition.name))
+    rows = (robust.fly_agents(policy, condition, table, key)
+            + robust.fly_classical(condition, key))
+    if spec.get("optimum_from"):  # the same conditions and seed: the same air
+        opt = np.asarray(json.loads((Path(spec["optimum_from"]) / CONDITIONS
+                                     / f"{condition.name}.json").read_text()
+                                    )["optimum_R"])
+    elif condition.own_optimum:
+        opt = robust.optimum_R(condition, key, spec["restarts"],
+                               spec["iterations"], spec["fine_iterations"])
+    else:  # cue noise: the same air, so the same open-loop bound
+        opt = np.asarray(json.loads((run.path / CONDITIONS / "paper.json")
+                                    .read_text())["optimum_R"])
+    folder = run.path / CONDITIONS
+    if is_main():
+        folder.mkdir(exist_ok=True)
+    write_csv(folder / f"{condition.name}.csv", rows, overwrite=True)
+    write_json(folder / f"{condition.name}.json",
+               {"optimum_R": opt.tolist(), "what": condition.what})
+
+
+def _check_optimum_from(folder: Path, names) -> None:
+    """An earlier robust folder holding B2 for every condition, of seed 0."""
+    spec = RunDir.spec_of(folder) or {}
+    missing = [n for n in names if not (folder / CONDITIONS / f"{n}.json").is_file()]
+    if spec.get("seed") != 0 or missing:
+        raise UsageError(f"--optimum-from {folder}: "
+                         + (f"no B2 for {missing[0]!r}" if missing else
+                            f"seed {spec.get('seed')!r}")
+                         + "; allowed: a finished robust folder with every "
+                           "condition asked for")
+
+
+def _write_outputs(run: RunDir, spec: dict) -> None:
+    """robust.csv, optimum.csv, summary.json, robust.png and report.md."""
+    names = spec["conditions"]
+    rows, optimum = [], {}
+    for name in names:
+        rows += read_csv(run.path / CONDITIONS / f"{name}.csv")
+        optimum[name] = np.asarray(json.loads(
+            (run.path / CONDITIONS / f"{name}.json").read_text())["optimum_R"])
+    write_csv(run.path / "robust.csv", rows, overwrite=True)
+    opt_rows = [{"condition": n, "eval_start": s, "start_x": EVAL_STARTS[s][0],
+                 "start_y": EVAL_STARTS[s][1], "R": float(optimum[n][s])}
+                for n in names for s in range(len(EVAL_STARTS))]
+    write_csv(run.path / "optimum.csv", opt_rows,
+              columns=("condition", "eval_start", "start_x", "start_y", "R"),
+              overwrite=True)
+    summary = analysis.table(rows, optimum, names)
+    write_json(run.path / "summary.json", summary)
+    analysis.figure(summary, names, run.path / "robust.png")
+    what = {c.name: c.what for c in robust.CONDITIONS}
+    text = [f"# Robustness of {spec['run']}", "",
+            f"git {run.manifest['git_revision']}; B2 with {spec['restarts']} "
+            "restarts per start.", "",
+            *analysis.report_section(summary, names, what)]
+    atomic_write_text(run.path / "report.md", "\n".join(text))

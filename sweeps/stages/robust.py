@@ -1,0 +1,151 @@
+"""S5, beyond the paper: every saved agent of a run, the classical pilot (B3) and
+the optimum (B2) flown from the eight evaluation starts in real air
+(docs/study.md, S5). Each condition changes the paper's task in one way; the
+numbers and their sources are in CONDITIONS' descriptions."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import jax
+import numpy as np
+
+from glider_jax import GaussianUpdraft, SoaringEnv
+from glider_jax.allen import AllenUpdraft
+from glider_jax.sharding import stack_trees
+from glider_jax.thermals import GedeonUpdraft, ThermalField
+from glider_jax.turbulence import dryden_turbulence
+from glider_jax.varied_air import TYPICAL_CUE_NOISE
+from pilots.thermalling import ThermallingPilot, fly_pilot
+from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, AgentSpec, cue_label, eval_params
+from sweeps.stages.fly import (
+    PILOT_IDENTITY,
+    RolloutBatch,
+    flight_labels,
+    fly,
+    row,
+    rows,
+)
+
+#: Sensor noise std per cue at the "low" level, SI units: glider_jax.varied_air's
+#: TYPICAL_CUE_NOISE (about a hobby-grade IMU, pitot and variometer); "high"
+#: doubles it.
+NOISE_LOW = TYPICAL_CUE_NOISE
+
+
+@dataclass(frozen=True)
+class Condition:
+    """An air condition: name, what it is, and its EnvParams changes
+    (``changes(key)``; the key is one per evaluation start, so every pilot from a
+    start meets the same frozen random field)."""
+
+    name: str
+    what: str
+    changes: Callable[[jax.Array], dict]
+    #: Whether the optimum's open-loop bound differs from the paper's air (cue
+    #: noise leaves the air, and so the bound, as it is).
+    own_optimum: bool = True
+
+
+def _field(field) -> Callable[[jax.Array], dict]:
+    return lambda key: {"updraft": field}
+
+
+def _turbulence(intensity: str) -> Callable[[jax.Array], dict]:
+    return lambda key: {"updraft": dryden_turbulence(key, GaussianUpdraft(),
+                                                      intensity)}
+
+
+def _thermals(x, y, w0, radius, east=0.0, drift="none") -> ThermalField:
+    return ThermalField(x_c=np.array(x, float), y_c=np.array(y, float),
+                        w0=np.array(w0, float), radius=np.array(radius, float),
+                        east=east, drift=drift)
+
+
+CONDITIONS: tuple[Condition, ...] = (
+    Condition("paper", "the paper's Gaussian, w0 8 m/s, spread 2500 m^2 (eq. 5)",
+              _field(GaussianUpdraft())),
+    Condition("gedeon", "Gedeon 1973's bell with its sink ring, w0 8 m/s, R 50 m",
+              _field(GedeonUpdraft(w0=8.0, radius=50.0))),
+    Condition("allen-100m", "Allen 2006, w* 2.06 m/s, z_i 1496.5 m, start at 100 m",
+              _field(AllenUpdraft())),
+    Condition("allen-300m", "Allen 2006 as above, start at 300 m",
+              lambda key: {"updraft": AllenUpdraft(), "start_altitude": 300.0}),
+    Condition("two-thermals", "Gaussians 8 and 6 m/s, R 50 m, at (0, 0) and "
+              "(120, 80) m", _field(_thermals([0, 120], [0, 80], [8, 6], [50, 50]))),
+    Condition("four-thermals", "Gaussians 8, 6, 5, 7 m/s, R 50, 45, 40, 55 m, at "
+              "(0, 0), (120, 80), (-100, 100), (60, -130) m",
+              _field(_thermals([0, 120, -100, 60], [0, 80, 100, -130], [8, 6, 5, 7],
+                               [50, 45, 40, 55]))),
+    Condition("wind-2", "the paper's thermal as a bubble drifting east with a "
+              "2 m/s wind", _field(_thermals([0], [0], [8], [50], 2.0, "bubble"))),
+    Condition("wind-4", "as wind-2 with 4 m/s",
+              _field(_thermals([0], [0], [8], [50], 4.0, "bubble"))),
+    Condition("turbulence-light", "the paper's thermal plus MIL-F-8785C light "
+              "Dryden gusts (a frozen field per flight)", _turbulence("light")),
+    Condition("turbulence-moderate", "as above, moderate", _turbulence("moderate")),
+    Condition("noise-low", "the paper's air, white noise on every cue (NOISE_LOW)",
+              lambda key: {"cue_noise_std": NOISE_LOW}, own_optimum=False),
+    Condition("noise-high", "the paper's air, twice NOISE_LOW",
+              lambda key: {"cue_noise_std": 2.0 * NOISE_LOW}, own_optimum=False),
+)
+NAMES = tuple(c.name for c in CONDITIONS)
+assert NAMES == AIR_CONDITIONS, "sweeps.spec.AIR_CONDITIONS lists CONDITIONS' names"
+
+
+def condition_params(condition: Condition, s: int, live, key) -> object:
+    """The EnvParams of a flight from evaluation start ``s`` in ``condition``
+    (its random air from fold_in(key, s): the same for every pilot)."""
+    changes = condition.changes(jax.random.fold_in(key, s))
+    return eval_params(EVAL_STARTS[s], live).replace(**changes).validate()
+
+
+def agent_flights(condition: Condition, table: list[AgentSpec], key: jax.Array
+                  ) -> RolloutBatch:
+    """Every agent from the eight starts with its own cues in ``condition``."""
+    batch = RolloutBatch()
+    for a, agent in enumerate(table):
+        for s, start in enumerate(EVAL_STARTS):
+            params = condition_params(condition, s, agent.cues, key)
+            batch.add(a, params, **flight_labels(condition.name,
+                                                 cue_label(agent.cues), s, start))
+    return batch
+
+
+def fly_agents(policy, condition: Condition, table, key) -> list[dict]:
+    """The agents' rows in ``condition`` (stage = the condition's name)."""
+    batch = agent_flights(condition, table, key)
+    return rows(batch, fly(policy, batch, jax.random.fold_in(key, 1),
+                           label=condition.name), table)
+
+
+def fly_classical(condition: Condition, key) -> list[dict]:
+    """B3 from the eight starts in ``condition`` (the same air as the agents')."""
+    keys = jax.random.split(jax.random.fold_in(key, 2), len(EVAL_STARTS))
+    params = stack_trees([condition_params(condition, s, (), key)
+                          for s in range(len(EVAL_STARTS))])
+    env = SoaringEnv()
+    ret, traj = jax.jit(jax.vmap(lambda p, k: fly_pilot(ThermallingPilot(), env, p,
+                                                        k)))(params, keys)
+    ret, valid = np.asarray(ret), np.asarray(traj["valid"]).astype(bool)
+    return [row(flight_labels(condition.name, "classical", s, start), PILOT_IDENTITY,
+                ret[s], valid[s].sum(), valid[s].all())
+            for s, start in enumerate(EVAL_STARTS)]
+
+
+def optimum_R(condition: Condition, key, restarts: int, iterations: int | None,
+              fine_iterations: int | None) -> np.ndarray:
+    """B2's R (8,) from the eight starts in ``condition`` (the same flights' air)."""
+    from pilots.optimum import optimise_starts
+
+    params = [condition_params(condition, s, (), key)
+              for s in range(len(EVAL_STARTS))]
+    result = optimise_starts(params, jax.random.fold_in(key, 7), restarts=restarts,
+                             iterations=iterations, fine_iterations=fine_iterations)
+    return np.asarray(result.R, np.float64)
+
+
+__all__ = ["CONDITIONS", "NAMES", "NOISE_LOW", "Condition",
+           "agent_flights", "condition_params", "fly_agents", "fly_classical",
+           "optimum_R"]
