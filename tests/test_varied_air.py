@@ -87,6 +87,8 @@ def test_td3_trains_in_varied_air_with_a_privileged_critic():
                               critic="privileged")
     state, metrics = jax.jit(agents.make_train(config, env, params))(
         jax.random.PRNGKey(0))
-    assert np.isfinite(np.asarray(metrics["critic_loss"])).all()
+    loss = np.asarray(metrics["critic_loss"])
+    assert np.isnan(loss[0])  # the warm-up's interval: no update, no loss
+    assert np.isfinite(loss[1:]).all()
     assert state.buffer.critic_obs.shape[-1] == env.critic_observation_space(
         params).shape[0]

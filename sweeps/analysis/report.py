@@ -165,7 +165,7 @@ def _files(run_path: Path) -> list[str]:
             made = sorted(p.name for p in path.iterdir() if p.suffix in (".png",
                                                                         ".gif"))
             what += f": {', '.join(made)}"
-        where = "here" if path.exists() else "not written"
+        where = "here" if path.exists() else "not in this folder"
         lines.append(f"- `{name}`: {what}; {where}.")
     lines.append("- Paths are relative to the run folder that wrote this report; a "
                  "copy of the report elsewhere (such as docs/paper-run/) may ship "
