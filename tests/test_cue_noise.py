@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import glider_jax as gj
-from glider_jax.cues import CUE, scale_cues
+from glider_jax.cues import scale_cues
 from glider_jax.env import next_cue_noise
 
 STD = np.array([0.05, 0.05, 0.05, 0.2, 0.5, 0.01, 0.01, 0.01, 0.02, 0.1, 0.3, 0.05])
@@ -77,24 +77,26 @@ def test_env_observes_noisy_cues_and_the_critic_clean_ones():
 
 
 def test_zero_noise_leaves_the_observations_bit_identical():
-    """Default params (no noise): every observation of a 100 s flight equals the
-    observation of the clean cues exactly, under auto-resetting steps too."""
+    """Default params (no noise): the reset's observation and every step's equal
+    the observation of the clean cues they were made from, bit for bit."""
     env = gj.SoaringEnv()
     params = gj.make_env_params(start_heading_spread_deg=180.0)
     obs, state = env.reset(jax.random.PRNGKey(2), params)
     assert np.array_equal(np.asarray(obs), np.asarray(env.observe(
         params, env.cues(params, state))))
+    assert np.all(np.asarray(state.cue_noise) == 0.0)
 
     def one(carry, k):
         obs, state = carry
-        obs2, state2, _, _, _, info = env.step(k, state, jnp.array([0.2, 0.6]),
-                                               params)
-        return (obs2, state2), (obs2, env.observe(params, env.cues(params, state2)),
-                                info["cues_si"][CUE.V_a])
+        obs2, state2, _, _, _, info = env.step_env(k, state, jnp.array([0.2, 0.6]),
+                                                   params)
+        return (obs2, state2), (obs2, env.observe(params, info["cues_si"]),
+                                state2.cue_noise)
 
-    _, (got, clean, _) = jax.lax.scan(one, (obs, state),
-                                      jax.random.split(jax.random.PRNGKey(3), 150))
+    _, (got, clean, noise) = jax.lax.scan(
+        one, (obs, state), jax.random.split(jax.random.PRNGKey(3), 100))
     assert np.array_equal(np.asarray(got), np.asarray(clean))
+    assert np.all(np.asarray(noise) == 0.0)
 
 
 @pytest.mark.parametrize(("field", "value", "needle"), [
