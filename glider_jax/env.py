@@ -168,11 +168,15 @@ def next_cue_noise(params: EnvParams, noise: jax.Array, key: jax.Array
                    ) -> jax.Array:
     """The sensor noise (12,) one agent step later (SI units): the Gauss-Markov
     update n' = a n + sqrt(1 - a^2) std xi, a = exp(-dt / T) (0 for T = 0), xi
-    standard normal from ``key``; stationary std is cue_noise_std."""
+    standard normal from ``key``; stationary std is cue_noise_std. ``key`` None
+    (a raw step_env called without a key, as for gradients of a noiseless task):
+    no new draw, the noise only decays."""
     dtype = noise.dtype
     corr = jnp.asarray(params.cue_noise_corr_time_s, dtype)
     a = jnp.where(corr > 0.0, jnp.exp(-params.agent_step_s / jnp.where(
         corr > 0.0, corr, 1.0)), 0.0)
+    if key is None:
+        return a * noise
     xi = jax.random.normal(key, (NUM_CUES,), dtype)
     std = jnp.asarray(params.cue_noise_std, dtype)
     return a * noise + jnp.sqrt(1.0 - a * a) * std * xi

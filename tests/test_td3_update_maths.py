@@ -278,7 +278,9 @@ def test_lr_final_fraction_falls_linearly_over_the_updates():
     state = tx.init(jnp.zeros(()))
     for _ in range(3000):
         step, state = tx.update(jnp.ones(()), state)
-    assert float(step) == pytest.approx(-1e-4, rel=1e-3)
+    # the 3000th update steps with the rate at count 2999 (optax counts from 0)
+    assert float(step) == pytest.approx(-float(critic(2999)), rel=1e-4)
+    assert float(critic(2999)) == pytest.approx(1e-4 + 9e-4 / 3000, rel=1e-6)
     assert _rate(config.replace(lr_final_fraction=None), 3000) == 1e-3
     with pytest.raises(ValueError, match="lr_final_fraction = 0.0"):
         agents.validate_config(config.replace(lr_final_fraction=0.0), ENV, PARAMS)

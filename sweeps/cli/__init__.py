@@ -185,7 +185,7 @@ def _robust_parser(sub) -> None:
     rob.add_argument("--optimum-from", type=Path, default=None, metavar="DIR",
                      help="take B2 from an earlier robust folder (the same "
                           "conditions and seed fly the same air) instead of "
-                          "optimising again")
+                          "optimising again (default: none, optimise)")
     _where(rob, "none, one of --out and --resume is required")
 
 
