@@ -98,6 +98,8 @@ CASES = {
                       ["--seeds", "'0'", "integer >= 1"]),
     "train-steps-7000": (["train", "--cues", "tau", "--steps", "7000", "--out",
                           "T/new"], ["--steps 7000", "multiple of 5000"]),
+    "train-steps-1500": (["train", "--cues", "tau", "--steps", "1500", "--out",
+                          "T/new"], ["--steps 1500", "multiple of 1000"]),
     "train-start-abc": (["train", "--cues", "tau", "--train-start", "abc", "--out",
                          "T/new"], ["--train-start 'abc'", "'x,y'"]),
     "train-start-far": (["train", "--cues", "tau", "--train-start=5000,0", "--out",

@@ -77,6 +77,8 @@ def test_summary_ranks_and_collapse_on_hand_made_rows():
     (["robust", "T/run", "--restarts", "0", "--out", "T/new"],
      ["--restarts", "'0'", "integer >= 1"]),
     (["robust", "T/run", "--out", "T/run"], ["already exists"]),
+    (["robust", "T/run", "--optimum-from", "T/run", "--out", "T/new"],
+     ["--optimum-from", "not a robust folder"]),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tiny_run, tmp_path, capsys,
                                                          argv, needles):

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sweeps.spec import preset
 from sweeps.storage.results import read_csv
 
 pytestmark = pytest.mark.slow
@@ -67,11 +68,13 @@ def _train(devices: int, out: Path) -> int:
 
 
 def test_sharded_training_equals_unsharded(tmp_path):
-    """Same agents on 4 devices and on 1, through the first chunk. Not bitwise:
-    XLA vectorises a 1-agent shard and a 4-agent batch differently, and float32
-    rounding differences then grow through training, so the check is the first
-    chunk's 50 updates at a float32-level tolerance."""
-    assert _train(4, tmp_path / "sharded.npz") == 4
+    """Same agents on 3 devices (2 per shard of the tiny preset's 6) and on 1,
+    through the first chunk. Not bitwise: XLA vectorises a 2-agent shard and a
+    6-agent batch differently, and float32 rounding differences then grow
+    through training, so the check is the first chunk's 50 updates at a
+    float32-level tolerance."""
+    assert len(preset("tiny").agents()) == 6
+    assert _train(3, tmp_path / "sharded.npz") == 3
     assert _train(1, tmp_path / "single.npz") == 1
     sharded, single = np.load(tmp_path / "sharded.npz"), np.load(tmp_path /
                                                                "single.npz")

@@ -53,7 +53,7 @@ def test_train_then_evaluate_one_cue_set(tmp_path, capsys):
     flown by evaluate from the eight starts; a resume of the finished run
     changes nothing."""
     run = tmp_path / "tv"
-    assert main(["train", "--cues", "tau,V_w", "--seeds", "2", "--steps", "400",
+    assert main(["train", "--cues", "tau,V_w", "--seeds", "2", "--steps", "1000",
                  "--out", str(run)]) == 0
     manifest = json.loads((run / "manifest.json").read_text())
     assert manifest["command"] == "train" and manifest["stages_done"] == ["train"]

@@ -84,9 +84,7 @@ def _condition(run: RunDir, condition, policy, table, spec: dict) -> None:
     rows = (robust.fly_agents(policy, condition, table, key)
             + robust.fly_classical(condition, key))
     if spec.get("optimum_from"):  # the same conditions and seed: the same air
-        opt = np.asarray(json.loads((Path(spec["optimum_from"]) / CONDITIONS
-                                     / f"{condition.name}.json").read_text()
-                                    )["optimum_R"])
+        opt = _optimum_from(Path(spec["optimum_from"]), condition.name)
     elif condition.own_optimum:
         opt = robust.optimum_R(condition, key, spec["restarts"],
                                spec["iterations"], spec["fine_iterations"])
@@ -102,15 +100,26 @@ def _condition(run: RunDir, condition, policy, table, spec: dict) -> None:
 
 
 def _check_optimum_from(folder: Path, names) -> None:
-    """An earlier robust folder holding B2 for every condition, of seed 0."""
+    """An earlier robust folder of seed 0 asked for every condition (each one's
+    B2 is read when that condition flies: the folder may still be running)."""
     spec = RunDir.spec_of(folder) or {}
-    missing = [n for n in names if not (folder / CONDITIONS / f"{n}.json").is_file()]
-    if spec.get("seed") != 0 or missing:
-        raise UsageError(f"--optimum-from {folder}: "
-                         + (f"no B2 for {missing[0]!r}" if missing else
-                            f"seed {spec.get('seed')!r}")
-                         + "; allowed: a finished robust folder with every "
+    missing = [n for n in names if n not in spec.get("conditions", [])]
+    if spec.get("preset") != COMMAND or spec.get("seed") != 0 or missing:
+        why = ("it is not a robust folder" if spec.get("preset") != COMMAND else
+               f"it has no condition {missing[0]!r}" if missing else
+               f"seed {spec.get('seed')!r}")
+        raise UsageError(f"--optimum-from {folder}: {why}"
+                         + "; allowed: a robust folder of seed 0 with every "
                            "condition asked for")
+
+
+def _optimum_from(folder: Path, name: str) -> np.ndarray:
+    """B2 of condition ``name`` from an earlier robust folder."""
+    file = folder / CONDITIONS / f"{name}.json"
+    if not file.is_file():
+        raise UsageError(f"--optimum-from {folder}: no B2 for {name!r} yet; "
+                         "allowed: continue with --resume once that folder has it")
+    return np.asarray(json.loads(file.read_text())["optimum_R"])
 
 
 def _write_outputs(run: RunDir, spec: dict) -> None:

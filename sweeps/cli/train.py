@@ -53,10 +53,12 @@ def train_spec(args: argparse.Namespace) -> StudySpec:
     base = preset("paper")
     steps = args.steps if args.steps is not None else base.total_steps
     chunk = min(base.chunk_steps, steps)
-    if steps % chunk:
-        raise UsageError(f"--steps {steps} is not a multiple of {chunk}; allowed: a "
-                         f"multiple of {chunk} (the checkpoint interval), or at most "
-                         f"{chunk}")
+    if steps % chunk or steps % base.log_interval:
+        raise UsageError(
+            f"--steps {steps} is not a multiple of {base.chunk_steps} (the checkpoint"
+            f" interval) nor up to it a multiple of {base.log_interval} (the metrics"
+            f" interval); allowed: {base.log_interval}, {2 * base.log_interval}, ..."
+            f" {base.chunk_steps}, then multiples of {base.chunk_steps}")
     start = (S0_TRAIN_START if args.train_start is None
              else parse_train_start(args.train_start))
     seeds = args.seeds or base.s4_seeds
