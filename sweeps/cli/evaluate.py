@@ -100,8 +100,7 @@ def summary_lines(returns: np.ndarray, table, cues) -> list[str]:
     """Per cue set: the median, best and worst over its agents of each agent's
     mean R over the starts flown (J/kg); returns (agents, starts)."""
     means = returns.mean(axis=1)
-    labels = [cue_label(a.cues if cues is None else cues, explicit=True)
-              for a in table]
+    labels = [cue_label(a.cues if cues is None else cues) for a in table]
     out = []
     for label in dict.fromkeys(labels):
         m = means[[lab == label for lab in labels]]
