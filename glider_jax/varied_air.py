@@ -141,6 +141,11 @@ def widest_air(dist: AirDistribution) -> DrawnAir:
                                          * dist.max_turbulence))
 
 
+def _with_air(params: EnvParams, air: DrawnAir, noise_std: jax.Array) -> EnvParams:
+    """``params`` flying in the drawn ``air`` with its cue noise std."""
+    return params.replace(updraft=air, cue_noise_std=noise_std)
+
+
 class VariedAirEnv:
     """SoaringEnv in air drawn per episode (module docstring); the same contract
     (gymnax 1.x keys, the privileged critic observation, raw ``step_env``)."""
@@ -179,7 +184,7 @@ class VariedAirEnv:
 
     @staticmethod
     def _episode(params: EnvParams, state: VariedAirState) -> EnvParams:
-        return params.replace(updraft=state.air, cue_noise_std=state.noise_std)
+        return _with_air(params, state.air, state.noise_std)
 
     def critic_observation(self, params: EnvParams | None, state: VariedAirState):
         params = self.default_params if params is None else params
@@ -191,10 +196,8 @@ class VariedAirEnv:
         reset (heading draw and noise) from ``key`` itself."""
         params = self.default_params if params is None else params
         air, noise = draw_air(self.distribution, jax.random.fold_in(key, 2))
-        state = VariedAirState(env=EnvState(None, None, None), air=air,
-                               noise_std=noise)
-        obs, env_state = self.inner.reset(key, self._episode(params, state))
-        return obs, state.replace(env=env_state)
+        obs, env_state = self.inner.reset(key, _with_air(params, air, noise))
+        return obs, VariedAirState(env=env_state, air=air, noise_std=noise)
 
     def step_env(self, key, state: VariedAirState, action, params=None):
         """One agent step in the episode's air, without auto-reset."""

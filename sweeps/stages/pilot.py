@@ -13,20 +13,30 @@ from sweeps.spec import EVAL_STARTS, eval_params
 from sweeps.stages.fly import PILOT_IDENTITY, flight_labels, row
 
 
+def classical_flights(params_list, starts, key: jax.Array, stage: str = "B3"
+                      ) -> tuple[list[dict], dict[str, np.ndarray]]:
+    """Fly the pilot once per EnvParams of ``params_list``, from ``starts``
+    (their indices into EVAL_STARTS), vmapped in one call; its rows (labelled
+    ``stage``) and its trajectories."""
+    env = SoaringEnv()
+    keys = jax.random.split(key, len(starts))
+    ret, traj = jax.jit(jax.vmap(lambda p, k: fly_pilot(ThermallingPilot(), env, p,
+                                                        k)))(stack_trees(params_list),
+                                                             keys)
+    ret, traj = np.asarray(ret), jax.tree.map(np.asarray, traj)
+    valid = traj["valid"].astype(bool)
+    out = [row(flight_labels(stage, "classical", s, EVAL_STARTS[s]), PILOT_IDENTITY,
+               ret[i], valid[i].sum(), valid[i].all())
+           for i, s in enumerate(starts)]
+    return out, traj
+
+
 def pilot_flights(starts, key: jax.Array) -> tuple[list[dict], dict[str, np.ndarray]]:
     """Fly the pilot from ``starts`` (indices into EVAL_STARTS), all cues shown.
 
     Returns its rows and its trajectories (b3_pos_ned, b3_valid, b3_start).
     """
-    env = SoaringEnv()
-    params = stack_trees([eval_params(EVAL_STARTS[s], ()) for s in starts])
-    keys = jax.random.split(key, len(starts))
-    ret, traj = jax.jit(jax.vmap(lambda p, k: fly_pilot(ThermallingPilot(), env, p,
-                                                        k)))(params, keys)
-    ret, traj = np.asarray(ret), jax.tree.map(np.asarray, traj)
-    valid = traj["valid"].astype(bool)
-    out = [row(flight_labels("B3", "classical", s, EVAL_STARTS[s]), PILOT_IDENTITY,
-               ret[i], valid[i].sum(), valid[i].all())
-           for i, s in enumerate(starts)]
+    params = [eval_params(EVAL_STARTS[s], ()) for s in starts]
+    out, traj = classical_flights(params, starts, key)
     return out, {"b3_pos_ned": traj["pos_ned"], "b3_valid": traj["valid"],
                  "b3_start": np.asarray(starts)}

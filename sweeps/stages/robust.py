@@ -11,22 +11,14 @@ from dataclasses import dataclass
 import jax
 import numpy as np
 
-from glider_jax import GaussianUpdraft, SoaringEnv
+from glider_jax import GaussianUpdraft
 from glider_jax.allen import AllenUpdraft
-from glider_jax.sharding import stack_trees
 from glider_jax.thermals import GedeonUpdraft, ThermalField
 from glider_jax.turbulence import dryden_turbulence
 from glider_jax.varied_air import TYPICAL_CUE_NOISE
-from pilots.thermalling import ThermallingPilot, fly_pilot
 from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, AgentSpec, cue_label, eval_params
-from sweeps.stages.fly import (
-    PILOT_IDENTITY,
-    RolloutBatch,
-    flight_labels,
-    fly,
-    row,
-    rows,
-)
+from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
+from sweeps.stages.pilot import classical_flights
 
 #: Sensor noise std per cue at the "low" level, SI units: glider_jax.varied_air's
 #: TYPICAL_CUE_NOISE (about a hobby-grade IMU, pitot and variometer); "high"
@@ -122,16 +114,10 @@ def fly_agents(policy, condition: Condition, table, key) -> list[dict]:
 
 def fly_classical(condition: Condition, key) -> list[dict]:
     """B3 from the eight starts in ``condition`` (the same air as the agents')."""
-    keys = jax.random.split(jax.random.fold_in(key, 2), len(EVAL_STARTS))
-    params = stack_trees([condition_params(condition, s, (), key)
-                          for s in range(len(EVAL_STARTS))])
-    env = SoaringEnv()
-    ret, traj = jax.jit(jax.vmap(lambda p, k: fly_pilot(ThermallingPilot(), env, p,
-                                                        k)))(params, keys)
-    ret, valid = np.asarray(ret), np.asarray(traj["valid"]).astype(bool)
-    return [row(flight_labels(condition.name, "classical", s, start), PILOT_IDENTITY,
-                ret[s], valid[s].sum(), valid[s].all())
-            for s, start in enumerate(EVAL_STARTS)]
+    starts = range(len(EVAL_STARTS))
+    params = [condition_params(condition, s, (), key) for s in starts]
+    return classical_flights(params, list(starts), jax.random.fold_in(key, 2),
+                             stage=condition.name)[0]
 
 
 def optimum_R(condition: Condition, key, restarts: int, iterations: int | None,
