@@ -46,7 +46,9 @@ class TD3Config:
     the actor, and so the flying policy, still sees only its observation),
     lr_final_fraction (None: a constant learning rate; a number in (0, 1]: the
     rate falls linearly over the updates from learning_rate to this fraction of
-    it, optax.linear_schedule).
+    it, optax.linear_schedule), update_every (environment steps per critic
+    update: 1 updates after every 1 s step; 2 is the paper's "update interval
+    ... is 2 s", section 2.3.4, and halves the update cost per env step).
     """
 
     learning_rate: float = 3e-4
@@ -70,6 +72,7 @@ class TD3Config:
     matmul_dtype: str = _static("float32")
     critic: str = _static("symmetric")
     lr_final_fraction: float | None = _static(None)
+    update_every: int = _static(1)
 
     @property
     def warmup_steps(self) -> int:
@@ -111,7 +114,8 @@ class TD3Config:
 
 
 #: Fields added later -> the value every config saved before them had.
-_ADDED_LATER: dict[str, Any] = {"critic": "symmetric", "lr_final_fraction": None}
+_ADDED_LATER: dict[str, Any] = {"critic": "symmetric", "lr_final_fraction": None,
+                                 "update_every": 1}
 
 
 def stack_configs(configs: list[TD3Config]) -> TD3Config:

@@ -1,8 +1,9 @@
 """The TD3 training loop under lax.scan: one scan, or chunks of it.
 
 Loop structure (all static): a run is total_steps / log_interval blocks; a block is
-log_interval / policy_delay iterations; an iteration is policy_delay times (one env
-step, store, one critic update) then one actor update and the target updates.
+log_interval / (policy_delay x update_every) iterations; an iteration is
+policy_delay times (update_every env steps, each stored, then one critic update)
+then one actor update and the target updates.
 Updates are skipped (lax.cond) while the env step count is below the warm-up.
 Each iteration draws all its random numbers with one key split (see _draws).
 A privileged critic (TD3Config.critic) changes only what is stored and what the
@@ -72,23 +73,31 @@ def _env_step(config, nets, env, env_params, state: TrainState, draws, key):
     return state, stats
 
 
+def _split_grid(key: jax.Array, rows: int, cols: int) -> jax.Array:
+    """rows x cols independent keys from one (jax.random.split, reshaped)."""
+    keys = jax.random.split(key, rows * cols)
+    return keys.reshape((rows, cols) + keys.shape[1:])
+
+
 def _draws(config: TD3Config, state: TrainState) -> tuple[TrainState, dict]:
     """All random numbers of one iteration (policy_delay transitions) at once.
 
     One split of the carried key; each kind of draw is one call for all
-    policy_delay transitions: uniform warm-up actions, exploration noise, env
-    keys, buffer indices (transition j samples from the buffer after its own
-    add, size min(size + j + 1, capacity)) and target-smoothing noise.
+    policy_delay transitions: uniform warm-up actions, exploration noise and env
+    keys (update_every of each per transition), buffer indices (transition j
+    samples from the buffer after its own adds, size min(size + (j + 1) x
+    update_every, capacity)) and target-smoothing noise.
     """
-    pd, batch = config.policy_delay, config.batch_size
+    pd, batch, ue = config.policy_delay, config.batch_size, config.update_every
     act_dim = state.buffer.action.shape[-1]
     key, k_uni, k_expl, k_env, k_idx, k_tgt = jax.random.split(state.key, 6)
-    size = jnp.minimum(state.buffer.size + 1 + jnp.arange(pd),
+    size = jnp.minimum(state.buffer.size + ue * (1 + jnp.arange(pd)),
                        state.buffer.reward.shape[0])
     draws = {
-        "uniform": jax.random.uniform(k_uni, (pd, act_dim), jnp.float32, -1.0, 1.0),
-        "explore": jax.random.normal(k_expl, (pd, act_dim), jnp.float32),
-        "env_key": jax.random.split(k_env, pd),
+        "uniform": jax.random.uniform(k_uni, (pd, ue, act_dim), jnp.float32, -1.0,
+                                      1.0),
+        "explore": jax.random.normal(k_expl, (pd, ue, act_dim), jnp.float32),
+        "env_key": _split_grid(k_env, pd, ue),
         "idx": jax.random.randint(k_idx, (pd, batch), 0, size[:, None]),
         "target": jax.random.normal(k_tgt, (pd, batch, act_dim), jnp.float32),
     }
@@ -96,9 +105,12 @@ def _draws(config: TD3Config, state: TrainState) -> tuple[TrainState, dict]:
 
 
 def _transition(config, nets, env, env_params, state: TrainState, draws):
-    """One env step then one critic update (skipped during warm-up)."""
-    state, stats = _env_step(config, nets, env, env_params, state, draws,
-                             draws["env_key"])
+    """update_every env steps then one critic update (skipped during warm-up)."""
+    steps = {k: draws[k] for k in ("uniform", "explore", "env_key")}
+    state, stats = jax.lax.scan(
+        lambda s, d: _env_step(config, nets, env, env_params, s, d, d["env_key"]),
+        state, steps)
+    stats = jax.tree.map(lambda x: x.sum(axis=0), stats)
     batch = buffer_gather(state.buffer, draws["idx"])
 
     def update(learner):
@@ -175,7 +187,8 @@ def _block(config, nets, env, env_params, state: TrainState, _):
     """log_interval env steps; returns one row of metrics."""
     state, m = jax.lax.scan(
         lambda s, x: _iteration(config, nets, env, env_params, s, x),
-        state, None, length=config.log_interval // config.policy_delay)
+        state, None,
+        length=config.log_interval // (config.policy_delay * config.update_every))
     return state, _summarise(jax.tree.map(lambda x: x.sum(axis=0), m))
 
 

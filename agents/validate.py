@@ -68,10 +68,12 @@ def _check_static(c: TD3Config) -> None:
         _fail("batch_size", c.batch_size,
               f"at most buffer_size = {c.buffer_size}")
     _check_int("policy_delay", c.policy_delay, 1)
-    _check_int("log_interval", c.log_interval, c.policy_delay)
-    if c.log_interval % c.policy_delay:
+    _check_int("update_every", c.update_every, 1)
+    per_actor = c.policy_delay * c.update_every  # env steps per actor update
+    _check_int("log_interval", c.log_interval, per_actor)
+    if c.log_interval % per_actor:
         _fail("log_interval", c.log_interval,
-              f"a multiple of policy_delay = {c.policy_delay}")
+              f"a multiple of policy_delay x update_every = {per_actor}")
     if c.total_steps % c.log_interval:
         _fail("total_steps", c.total_steps,
               f"a multiple of log_interval = {c.log_interval}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -28,6 +29,8 @@ S4_COMBOS: tuple[tuple[str, ...], ...] = (
     ("tau",), ("a_w",), ("tau", "p"), ("tau", "theta"), ("tau", "V_w"),
     ("tau", "a_w"), ("a_w", "V_a"), ("a_w", "q"), ("a_w", "roll"),
 )
+#: The names of a study's retrained agents (StudySpec.group).
+GROUPS: tuple[str, ...] = ("S4", "B1")
 #: The critics a study may train (agents.TD3Config.critic).
 CRITICS: tuple[str, ...] = ("privileged", "symmetric")
 #: The training airs a study may use (StudySpec.air).
@@ -66,6 +69,17 @@ def s3_pairs() -> list[tuple[str, str]]:
             if other != anchor and pair not in pairs:
                 pairs.append(pair)
     return pairs
+
+
+def full_cue_sets() -> tuple[tuple[str, ...], ...]:
+    """B1's 91 cue sets (docs/study.md, B1), in this order: the 12 single cues,
+    the 66 pairs, the 12 leave-one-out sets (all cues but one) and all 12; the
+    cues of each set in CUE_NAMES order."""
+    singles = tuple((c,) for c in CUE_NAMES)
+    pairs = tuple(itertools.combinations(CUE_NAMES, 2))
+    leave_one_out = tuple(tuple(c for c in CUE_NAMES if c != left)
+                          for left in CUE_NAMES)
+    return singles + pairs + leave_one_out + (CUE_NAMES,)
 
 
 def eval_start_index(xy, tol: float = 1e-3) -> int | None:
@@ -132,6 +146,15 @@ class StudySpec:
     #: episode, glider_jax.varied_air: domain randomisation, beyond the paper).
     #: Validation and evaluation flights fly the paper's air either way.
     air: str = "paper"
+    #: Env steps per critic update (agents.TD3Config.update_every; 2 is the
+    #: paper's 2 s update interval) and replay transitions kept per agent (a
+    #: buffer of total_steps holds every transition, as 100k does for the paper
+    #: preset, in a third of the memory).
+    update_every: int = 1
+    buffer_size: int = 100_000
+    #: The results' name of the retrained agents: "S4" (the paper's study) or
+    #: "B1" (the full combinatorial study, glider-sweep full).
+    group: str = "S4"
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
@@ -144,6 +167,12 @@ class StudySpec:
         if self.critic not in CRITICS:
             raise ValueError(f"critic = {self.critic!r} is unknown; allowed: "
                              f"{', '.join(CRITICS)}")
+        if self.group not in GROUPS:
+            raise ValueError(f"group = {self.group!r} is unknown; allowed: "
+                             f"{', '.join(GROUPS)}")
+        if self.update_every < 1 or self.buffer_size < 1:
+            raise ValueError(f"update_every = {self.update_every!r}, buffer_size = "
+                             f"{self.buffer_size!r}; allowed: integers >= 1")
         if self.total_steps < 1 or self.chunk_steps < 1 or (
                 self.total_steps % self.chunk_steps):
             raise ValueError(f"total_steps = {self.total_steps!r} is not a whole "
@@ -156,7 +185,7 @@ class StudySpec:
                  for s in range(self.s0_seeds)]
         for combo in self.s4_combos:
             for start in self.s4_train_starts:
-                table += [AgentSpec("S4", combo, start, s)
+                table += [AgentSpec(self.group, combo, start, s)
                           for s in range(self.s4_seeds)]
         return table
 
@@ -201,10 +230,43 @@ PRESETS: dict[str, StudySpec] = {
 }
 
 
+FULL_STEPS = 30_000
+#: The full combinatorial study (B1, glider-sweep full): the 91 cue sets of
+#: full_cue_sets() from S4's three training starts x 3 seeds (819 agents), the
+#: paper's 2 s update interval (update_every 2: the cost of a step's updates
+#: halves; tau + V_w's 8 seeds score as high, agents/README.md) and a buffer
+#: that holds every transition. Keyed by --preset; saved as "full", "full-quick"
+#: and "full-tiny".
+FULL_PRESETS: dict[str, StudySpec] = {
+    "full": StudySpec("full", total_steps=FULL_STEPS, chunk_steps=5_000,
+                      s0_seeds=0, s4_seeds=3, s4_combos=full_cue_sets(),
+                      train_heading_spread_deg=180.0, update_every=2,
+                      buffer_size=FULL_STEPS, group="B1"),
+    # Every output at a small budget: 91 sets x 1 start x 2 seeds (intervals
+    # need two agents a set), 10k steps.
+    "quick": StudySpec("full-quick", total_steps=10_000, chunk_steps=5_000,
+                       s0_seeds=0, s4_seeds=2, s4_combos=full_cue_sets(),
+                       s4_train_starts=(S0_TRAIN_START,), log_interval=500,
+                       optimum_restarts=8, optimum_iterations=40,
+                       optimum_fine_iterations=10, train_heading_spread_deg=180.0,
+                       update_every=2, buffer_size=10_000, group="B1"),
+    # For the end-to-end test: every set, tiny nets, two chunks.
+    "tiny": StudySpec("full-tiny", total_steps=400, chunk_steps=200, s0_seeds=0,
+                      s4_seeds=2, hidden=(16, 16), log_interval=100,
+                      s4_combos=full_cue_sets(), s4_train_starts=(S0_TRAIN_START,),
+                      eval_starts=(0, 4), optimum_restarts=1, optimum_iterations=2,
+                      optimum_fine_iterations=1, train_heading_spread_deg=180.0,
+                      update_every=2, buffer_size=400, group="B1"),
+}
+
+
 #: Fields a saved spec may lack (added after the first runs), and the value the
 #: runs that lacked them used.
 _OPTIONAL_FIELDS: dict[str, object] = {"eval_starts": list(range(len(EVAL_STARTS))),
-                                       "critic": "symmetric", "air": "paper"}
+                                       "critic": "symmetric", "air": "paper",
+                                       "update_every": 1, "buffer_size": 100_000,
+                                       "group": "S4"}
+LEGACY_DEFAULTS = _OPTIONAL_FIELDS
 
 
 def _check_fields(d: dict) -> None:
@@ -222,7 +284,8 @@ def _check_fields(d: dict) -> None:
     for name in names:
         if name not in d:
             continue
-        kinds = {_kind(getattr(p, name)) for p in PRESETS.values()}
+        kinds = {_kind(getattr(p, name))
+                 for p in (*PRESETS.values(), *FULL_PRESETS.values())}
         if _kind(d[name]) not in kinds and not (
                 kinds == {"a number"} and _kind(d[name]) == "an integer"):
             raise ValueError(f"spec field {name!r} = {d[name]!r} is "
@@ -246,8 +309,9 @@ def _kind(value) -> str:
     return type(value).__name__
 
 
-def preset(name: str) -> StudySpec:
-    """The named preset; ValueError listing the allowed names otherwise."""
-    if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}")
-    return PRESETS[name]
+def preset(name: str, presets: dict[str, StudySpec] = PRESETS) -> StudySpec:
+    """The named preset (of ``presets``: PRESETS or FULL_PRESETS); ValueError
+    listing the allowed names otherwise."""
+    if name not in presets:
+        raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(presets)}")
+    return presets[name]

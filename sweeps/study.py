@@ -46,35 +46,41 @@ ANIMATION_STARTS = (0, 4)
 ANIMATION_STRIDE = 2  # every 2nd 1 s step: about 50 frames, a few hundred KB
 
 
-def run_paper(run: RunDir, spec: StudySpec,
-              on_chunk: Callable[[int], None] | None = None) -> None:
-    """Run (or continue) every stage of the study in ``run``'s folder."""
+def record_devices(run: RunDir) -> None:
+    """The devices (and processes) the run computes on, in its manifest."""
     run.manifest["devices"] = [str(d) for d in jax.devices()]
     if is_multiprocess():
         run.manifest["processes"] = jax.process_count()
     run.save()
-    _stage(run, "train", lambda: _train(run, spec, on_chunk))
-    _stage(run, "evaluate", lambda: _evaluate(run, spec))
-    _stage(run, "optimum", lambda: _optimum(run, spec))
-    _stage(run, "figures", lambda: is_main() and figures.make_all(Path(run.path)))
+
+
+def run_paper(run: RunDir, spec: StudySpec,
+              on_chunk: Callable[[int], None] | None = None) -> None:
+    """Run (or continue) every stage of the study in ``run``'s folder."""
+    record_devices(run)
+    run_stage(run, "train", lambda: train_stage(run, spec, on_chunk))
+    run_stage(run, "evaluate", lambda: _evaluate(run, spec))
+    run_stage(run, "optimum", lambda: optimum_stage(run, spec))
+    run_stage(run, "figures",
+              lambda: is_main() and figures.make_all(Path(run.path)))
     # Tens of seconds of drawing: not in the quick tests; one process flies it, so
     # not in a multi-process run (its flights would need every process).
     if spec.preset != "tiny" and not is_multiprocess():
-        _stage(run, "animation", lambda: _animation(run, spec))
-    _stage(run, "report", lambda: is_main() and report.write_report(Path(run.path)))
+        run_stage(run, "animation", lambda: _animation(run, spec))
+    run_stage(run, "report",
+              lambda: is_main() and report.write_report(Path(run.path)))
 
 
 def run_train(run: RunDir, spec: StudySpec,
               on_chunk: Callable[[int], None] | None = None) -> dict:
     """Train (or continue) the agents of ``spec`` only (glider-sweep train);
     returns their selection (kept_chunk, validation_R per agent)."""
-    run.manifest["devices"] = [str(d) for d in jax.devices()]
-    run.save()
-    _stage(run, "train", lambda: _train(run, spec, on_chunk))
+    record_devices(run)
+    run_stage(run, "train", lambda: train_stage(run, spec, on_chunk))
     return read_selection(run.path / AGENTS)
 
 
-def _stage(run: RunDir, name: str, do: Callable[[], object]) -> None:
+def run_stage(run: RunDir, name: str, do: Callable[[], object]) -> None:
     """Do a stage unless the manifest has it done; record it and its seconds."""
     if run.done(name):
         return
@@ -84,7 +90,7 @@ def _stage(run: RunDir, name: str, do: Callable[[], object]) -> None:
     sync(f"stage {name}")  # its files are written before any process reads them
 
 
-def _train(run: RunDir, spec: StudySpec, on_chunk) -> None:
+def train_stage(run: RunDir, spec: StudySpec, on_chunk) -> None:
     """S0 + S4: train, snapshot after every chunk, save the kept policies."""
     trainer = BatchTrainer(spec)
     validator = select.Validator(spec, trainer.table)
@@ -150,7 +156,7 @@ def _picks(own_rows: list[dict], stage: str, agent: int | None = None) -> np.nda
                      for r in own_rows])
 
 
-def _optimum(run: RunDir, spec: StudySpec) -> None:
+def optimum_stage(run: RunDir, spec: StudySpec) -> None:
     """B2: the reachable bound from each evaluation start (run/optimum/)."""
     folder = run.path / OPTIMUM
     if (folder / CSV_NAME).is_file():  # written by an attempt killed after it

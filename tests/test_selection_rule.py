@@ -123,7 +123,7 @@ def test_training_stage_saves_a_non_final_kept_chunk(tiny_run, tmp_path):
         data["validation_R"] = TINY_VALIDATION_R[k]
         np.savez(path, **data)
         snaps.append(data)
-    study._train(RunDir(run, {"stage_seconds": {}, "stages_done": []}), spec, None)
+    study.train_stage(RunDir(run, {"stage_seconds": {}, "stages_done": []}), spec, None)
     chosen = read_selection(run / study.AGENTS)
     assert chosen["kept_chunk"] == TINY_KEPT_BY_HAND
     np.testing.assert_array_equal(chosen["validation_R"],

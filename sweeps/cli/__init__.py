@@ -1,6 +1,7 @@
 """glider-sweep: the study's command line.
 
   glider-sweep paper [--preset paper|quick|tiny] [--out DIR | --resume RUN_DIR]
+  glider-sweep full [--preset full|quick|tiny] [--out DIR | --resume RUN_DIR]
   glider-sweep train --cues tau,V_w [--seeds N] [--steps N] [--train-start X,Y]
                      [--critic privileged|symmetric] [--out DIR | --resume RUN_DIR]
   glider-sweep evaluate CHECKPOINT_DIR [--starts ...] [--updraft ...] --out CSV
@@ -141,6 +142,11 @@ def _train_parser(sub) -> None:
                        help="training start in m (north, east); write "
                             f"--train-start={x:g},{y:g} for negative values "
                             f"(default: {x:g},{y:g})")
+    train.add_argument("--update-every", type=_count, default=None, metavar="N",
+                       help="env steps (1 s each) per critic update; 2 is the "
+                            "paper's 2 s update interval and about halves the "
+                            "update cost (default: "
+                            f"{base.update_every}, the paper preset's)")
     train.add_argument("--critic", default=None, choices=_critics(),
                        help="what the critics see in training (see 'paper "
                             f"--help') (default: {base.critic})")
@@ -155,6 +161,30 @@ def _train_parser(sub) -> None:
                        help="training starts head within +-this of +x, in degrees "
                             f"(0 to 180) (default: {base.train_heading_spread_deg:g})")
     _where(train, "runs/train-CUES-YYYYmmdd-HHMMSS")
+
+
+def _full_parser(sub) -> None:
+    """glider-sweep full: B1 (sweeps.cli.full)."""
+    from sweeps.spec import FULL_PRESETS
+
+    sizes = "; ".join(f"{name}: {len(s.agents())} agents x {s.total_steps} steps"
+                      for name, s in FULL_PRESETS.items())
+    full = sub.add_parser(
+        "full", help="B1: every single cue, pair and leave-one-out retrained",
+        description="The full combinatorial study (B1, beyond the paper): retrain "
+                    "the 12 single cues, the 66 pairs, the 12 leave-one-out sets "
+                    "and all 12 cues (91 sets) from S4's three training starts x "
+                    "3 seeds in one compiled, sharded batch, keep each agent's "
+                    "best validated snapshot, fly every agent from the eight "
+                    "evaluation starts, find B2 (the optimum), then write "
+                    "results.csv, figures/ (pair heat map, leave-one-out, top 15, "
+                    "what each cue adds) and report.md with bootstrap intervals. "
+                    "docs/study.md, B1.")
+    full.add_argument("--preset", default=None, metavar="{" + ",".join(FULL_PRESETS)
+                      + "}",
+                      help=f"one of {', '.join(FULL_PRESETS)} ({sizes}) (default: "
+                           "full; with --resume, the run's own preset)")
+    _where(full, "runs/full-YYYYmmdd-HHMMSS")
 
 
 def _robust_parser(sub) -> None:
@@ -219,6 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
                             f"{_critic_defaults()})")
     _where(paper, "runs/paper-PRESET-YYYYmmdd-HHMMSS")
     _train_parser(sub)
+    _full_parser(sub)
     ev = sub.add_parser(
         "evaluate", help="batch-evaluate saved agents",
         description="Fly every saved agent of a run from the chosen starts in the "
@@ -294,6 +325,10 @@ def main(argv: list[str] | None = None) -> int:
             from sweeps.cli.paper import cmd_paper
 
             cmd_paper(args)
+        elif args.command == "full":
+            from sweeps.cli.full import cmd_full
+
+            cmd_full(args)
         elif args.command == "train":
             from sweeps.cli.train import cmd_train
 

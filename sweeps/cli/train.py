@@ -8,16 +8,18 @@ import sys
 import time
 from pathlib import Path
 
+import agents
 from glider_jax import CUE_NAMES
 from sweeps.distributed import is_main
 from sweeps.spec import S0_TRAIN_START, StudySpec, cue_label, preset
+from sweeps.stages.train import td3_config
 from sweeps.storage.rundir import MANIFEST, RunDir, UsageError
 from sweeps.study import run_train
 
 COMMAND = "train"
 #: The options that define a new run (a resumed run keeps its own).
 SPEC_OPTIONS = ("cues", "seeds", "steps", "train_start", "critic",
-                "train_heading_spread_deg", "air")
+                "train_heading_spread_deg", "air", "update_every")
 
 
 def parse_cue_set(text: str) -> tuple[str, ...]:
@@ -66,13 +68,16 @@ def train_spec(args: argparse.Namespace) -> StudySpec:
     spread = (base.train_heading_spread_deg if args.train_heading_spread_deg is None
               else args.train_heading_spread_deg)
     try:
-        return dataclasses.replace(
+        spec = dataclasses.replace(
             base, preset=COMMAND, total_steps=steps, chunk_steps=chunk, s0_seeds=0,
             s4_seeds=seeds, s4_combos=(parse_cue_set(args.cues),),
             s4_train_starts=(start,), train_heading_spread_deg=spread, critic=critic,
-            air=args.air or base.air)
+            air=args.air or base.air,
+            update_every=args.update_every or base.update_every)
+        agents.validate_config(td3_config(spec))  # before anything is written
     except ValueError as err:
         raise UsageError(str(err)) from err
+    return spec
 
 
 def _resumed_spec(args: argparse.Namespace) -> StudySpec:

@@ -22,8 +22,10 @@ from sweeps.spec import AgentSpec, StudySpec, eval_params
 from sweeps.storage import checkpoints
 from sweeps.storage.progress import Progress
 
-#: The agents of a device train as this many vmapped groups, one after another.
+#: The agents of a device train as vmapped groups, one after another: at least
+#: this many groups, of at most MAX_GROUP_AGENTS agents each.
 GROUPS_PER_DEVICE = 2
+MAX_GROUP_AGENTS = 21
 
 
 #: Rewards (J/kg per 1 s step, up to ~100) are stored times 0.01, and the TD3
@@ -38,7 +40,8 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
     return agents.TD3Config(total_steps=spec.total_steps, reward_scale=REWARD_SCALE,
                             actor_hidden=spec.hidden, critic_hidden=spec.hidden,
                             log_interval=spec.log_interval, critic=spec.critic,
-                            **STUDY_TD3)
+                            update_every=spec.update_every,
+                            buffer_size=spec.buffer_size, **STUDY_TD3)
 
 
 def training_env(spec: StudySpec):
@@ -61,17 +64,32 @@ def agent_keys(spec: StudySpec, n: int) -> jax.Array:
     return jax.vmap(lambda i: jax.random.fold_in(root, i))(jnp.arange(n))
 
 
+def padded_size(n_agents: int, n_devices: int) -> int:
+    """The batch size that trains ``n_agents`` on every one of ``n_devices``: n
+    itself when the devices divide it, else the next multiple of their count (the
+    extra agents repeat the last one's settings with keys of their own; they are
+    trained and dropped, never validated, saved or flown)."""
+    return -(-n_agents // n_devices) * n_devices
+
+
 class BatchTrainer:
-    """Compiled init and chunk functions over the agents' batch axis."""
+    """Compiled init and chunk functions over the agents' batch axis.
+
+    ``table``: the study's agents; the batch (``n_batch``) may hold a few more so
+    that it splits evenly over every device (padded_size); ``real`` trims a
+    batched result back to the table's agents.
+    """
 
     def __init__(self, spec: StudySpec, env=None):
         self.spec, self.env = spec, env or training_env(spec)
         self.config = td3_config(spec)
         self.table = spec.agents()
-        self.params = stack_trees([train_params(spec, a) for a in self.table])
+        self.n_batch = padded_size(len(self.table), jax.device_count())
+        padded = self.table + self.table[-1:] * (self.n_batch - len(self.table))
+        self.params = stack_trees([train_params(spec, a) for a in padded])
         # Validate config against the env before anything compiles.
         agents.validate_config(self.config, self.env, self.env.default_params)
-        self.mesh = agent_mesh(len(self.table))
+        self.mesh = agent_mesh(self.n_batch)
         self.sharding = batch_sharding(self.mesh, AGENT_AXIS)
         self.params = shard_batch(self.params, self.mesh, AGENT_AXIS)
         cfg, env, chunk = self.config, self.env, spec.chunk_steps
@@ -83,18 +101,26 @@ class BatchTrainer:
             return agents.make_train_chunks(cfg, env, p, chunk)[1](state)
 
         self._init = jax.jit(jax.vmap(init_one), out_shardings=self.sharding)
-        self._chunk = jax.jit(self._per_device(chunk_one, len(self.table)))
+        # the old state is dead once its chunk ran: donating it lets XLA write
+        # the new one in place (one copy of the replay buffers, not two)
+        self._chunk = jax.jit(self._per_device(chunk_one, self.n_batch),
+                              donate_argnums=0)
         self.n_chunks = spec.total_steps // chunk
 
+    def real(self, tree):
+        """``tree``'s batched leaves cut to the table's agents (host arrays)."""
+        n = len(self.table)
+        return jax.tree.map(lambda x: np.asarray(x)[:n], to_host(tree))
+
     def _per_device(self, chunk_one, n_agents: int):
-        """Each device trains its own agents, two vmapped groups after another.
+        """Each device trains its own agents, vmapped groups after another.
 
         Measured on the quick preset's 84 agents over 2 CPU devices: 3854
         agent-steps/s in groups of 21 against 3363 for one vmap of all 42 per
         device (3189 for one group of 42), as small batched matmuls run faster.
         """
         local = n_agents // self.mesh.size
-        group = max(1, -(-local // GROUPS_PER_DEVICE))
+        group = max(1, min(-(-local // GROUPS_PER_DEVICE), MAX_GROUP_AGENTS))
 
         def local_chunk(state, params):
             return jax.lax.map(lambda sp: chunk_one(*sp), (state, params),
@@ -105,7 +131,7 @@ class BatchTrainer:
                              out_specs=spec, check_vma=False)
 
     def init(self):
-        keys = shard_batch(agent_keys(self.spec, len(self.table)), self.mesh,
+        keys = shard_batch(agent_keys(self.spec, self.n_batch), self.mesh,
                            AGENT_AXIS)
         return self._init(keys, self.params)
 
@@ -142,7 +168,7 @@ def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
         state, metrics = trainer.chunk(state)
         jax.block_until_ready(state)
         first_seconds = first_seconds or time.perf_counter() - t0
-        metrics = to_host(metrics)  # gathered from every process
+        metrics = trainer.real(metrics)  # gathered from every process
         checkpoints.save_metrics(run_path, k, metrics)
         if snapshot is not None:
             snapshot(k, state)

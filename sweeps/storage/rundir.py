@@ -125,7 +125,7 @@ class RunDir:
     @classmethod
     def open(cls, path: Path, command: str, spec: dict[str, Any]) -> RunDir:
         manifest = cls._read(path)
-        same_spec = manifest.get("spec") == json.loads(json.dumps(spec))
+        same_spec = _same_spec(manifest.get("spec"), json.loads(json.dumps(spec)))
         if manifest.get("command") != command or not same_spec:
             raise UsageError(
                 f"{path} was made by '{manifest.get('command')}' with preset "
@@ -156,3 +156,16 @@ class RunDir:
         times = self.manifest["stage_seconds"]
         times[stage] = times.get(stage, 0.0) + seconds
         self.save()
+
+
+def _same_spec(saved: dict | None, spec: dict) -> bool:
+    """Whether a run saved with ``saved`` is the run of ``spec``: equal, but for
+    fields the saved spec predates, which must hold the value it ran with
+    (sweeps.spec.LEGACY_DEFAULTS)."""
+    from sweeps.spec import LEGACY_DEFAULTS
+
+    if not isinstance(saved, dict):
+        return False
+    filled = {**{k: v for k, v in LEGACY_DEFAULTS.items() if k in spec}, **saved}
+    return filled == spec
+

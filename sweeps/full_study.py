@@ -1,0 +1,64 @@
+"""The full combinatorial study (B1, docs/study.md) end to end:
+
+- train: the 91 cue sets' agents (spec.full_cue_sets, 819 at the full preset) in
+  one compiled, sharded batch, each keeping its best validated snapshot (the
+  paper study's train stage, study.train_stage);
+- evaluate: every agent with its own cues from the evaluation starts;
+- optimum: B2, the bound per evaluation start (for the fractions);
+- figures and report (analysis.combinatorial, its figures and its report).
+
+Stages are recorded in the manifest as in the paper's study, so a resumed run
+redoes none and a killed one continues from its newest checkpoint.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+
+from sweeps.distributed import is_main
+from sweeps.spec import StudySpec
+from sweeps.stages import select
+from sweeps.stages.fly import fly, rows
+from sweeps.stages.mask import own_cue_flights
+from sweeps.stages.train import td3_config
+from sweeps.storage.policies import load_policies, read_selection
+from sweeps.storage.results import write_csv
+from sweeps.storage.rundir import RunDir
+from sweeps.study import AGENTS, optimum_stage, record_devices, run_stage, train_stage
+
+
+def run_full(run: RunDir, spec: StudySpec, on_chunk=None) -> None:
+    """Run (or continue) every stage of B1 in ``run``'s folder."""
+    record_devices(run)
+    run_stage(run, "train", lambda: train_stage(run, spec, on_chunk))
+    run_stage(run, "evaluate", lambda: evaluate_stage(run, spec))
+    run_stage(run, "optimum", lambda: optimum_stage(run, spec))
+    run_stage(run, "figures", lambda: is_main() and _figures(Path(run.path)))
+    run_stage(run, "report", lambda: is_main() and _report(Path(run.path)))
+
+
+def _figures(run_path: Path) -> None:
+    from sweeps.analysis import combinatorial_figures
+
+    combinatorial_figures.make_all(run_path)
+
+
+def _report(run_path: Path) -> None:
+    from sweeps.analysis import combinatorial_report
+
+    combinatorial_report.write_report(run_path)
+
+
+def evaluate_stage(run: RunDir, spec: StudySpec) -> None:
+    """Every kept agent with its own cues from the evaluation starts: results.csv
+    (stage B1, one row per agent and start, with its kept chunk)."""
+    policy, table, _ = load_policies(run.path / AGENTS, td3_config)
+    chosen = read_selection(run.path / AGENTS)
+    batch = own_cue_flights(table, range(len(table)), spec.group, spec.eval_starts)
+    key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 10_000)
+    flown = fly(policy, batch, key, label=spec.group)
+    write_csv(run.path / "results.csv",
+              select.with_selection(rows(batch, flown, table), chosen),
+              overwrite=True)
