@@ -29,16 +29,19 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout: float = 900) -> None:
         time.sleep(0.2)
 
 
-def test_killed_run_resumes_to_the_same_results(tmp_path):
+@pytest.mark.parametrize("command", ["paper", "full"])
+def test_killed_run_resumes_to_the_same_results(tmp_path, command):
+    """paper and full (B1) alike: killed after the first checkpoint, resumed."""
     whole, killed = tmp_path / "whole", tmp_path / "killed"
-    subprocess.run([*SWEEP, "--out", str(whole)], check=True, capture_output=True)
-    proc = subprocess.Popen([*SWEEP, "--out", str(killed)],
+    sweep = [*SWEEP[:3], command, *SWEEP[4:]]
+    subprocess.run([*sweep, "--out", str(whole)], check=True, capture_output=True)
+    proc = subprocess.Popen([*sweep, "--out", str(killed)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _wait_for(killed / "checkpoints" / "chunk_0000", proc)
     proc.send_signal(signal.SIGKILL)  # no clean-up: a real kill between chunks
     proc.wait()
     assert not (killed / "results.csv").exists()
-    again = subprocess.run([*SWEEP[:3], "paper", "--resume", str(killed)],
+    again = subprocess.run([*SWEEP[:3], command, "--resume", str(killed)],
                            capture_output=True, text=True)
     assert again.returncode == 0, again.stderr[-2000:]
     got = read_csv(killed / "results.csv")
@@ -54,8 +57,8 @@ from sweeps.stages.train import BatchTrainer
 trainer = BatchTrainer(preset("tiny"))
 state, _ = trainer.chunk(trainer.init())  # warm-up and the first 50 updates
 print(len(trainer.mesh.devices.flat))
-leaves = jax.tree.leaves((state.actor, state.critic))
-np.savez(sys.argv[1], *[np.asarray(x) for x in leaves])
+leaves = trainer.real(jax.tree.leaves((state.actor, state.critic)))
+np.savez(sys.argv[1], *leaves)
 """
 
 
@@ -81,4 +84,19 @@ def test_sharded_training_equals_unsharded(tmp_path):
     assert sharded.files == single.files
     for name in sharded.files:
         np.testing.assert_allclose(sharded[name], single[name], rtol=1e-4,
+                                   atol=1e-5)
+
+
+def test_padded_batch_trains_the_real_agents_as_unpadded(tmp_path):
+    """The tiny preset's 6 agents on 4 devices: padded to 8 (stages.train.
+    padded_size), 2 per device; its 6 real agents match the 1-device run's as
+    the 3-device run does."""
+    assert _train(4, tmp_path / "padded.npz") == 4
+    assert _train(1, tmp_path / "single.npz") == 1
+    padded, single = np.load(tmp_path / "padded.npz"), np.load(tmp_path /
+                                                             "single.npz")
+    for name in single.files:
+        assert padded[name].shape == single[name].shape
+        assert padded[name].shape[0] == 6
+        np.testing.assert_allclose(padded[name], single[name], rtol=1e-4,
                                    atol=1e-5)

@@ -28,7 +28,7 @@ def full_spec(args: argparse.Namespace) -> StudySpec:
             raise UsageError(f"--preset: {err}") from err
     own = RunDir.spec_of(args.resume) or {}
     key = _preset_key(own.get("preset"))
-    if args.preset is not None and args.preset != key:
+    if args.preset is not None and key is not None and args.preset != key:
         raise UsageError(f"--preset {args.preset} with --resume {args.resume}: that "
                          f"run is preset {key!r}; allowed: its own preset or none")
     try:

@@ -1,0 +1,156 @@
+"""B1's report.md: the best pair and its margin, the paper's S4 order checked,
+the top 15, single cues, leave-one-out and what each cue adds, in words and
+tables with 95 % bootstrap intervals (analysis.combinatorial)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from glider_jax import CUE_NAMES
+from sweeps.analysis import combinatorial_figures as figs
+from sweeps.analysis import paper_numbers as paper
+from sweeps.analysis.combinatorial import set_label
+from sweeps.analysis.report import STAGE_ORDER, _stage_times, seconds
+from sweeps.storage.atomic import atomic_write_text
+
+REPORT = "report.md"
+
+
+def _interval(r: dict) -> str:
+    if not math.isfinite(r["low"]):
+        return f"{r['mean']:,.0f} [n < 2]"
+    return f"{r['mean']:,.0f} [{r['low']:,.0f}, {r['high']:,.0f}]"
+
+
+def _fraction(value: float, optimum: float) -> str:
+    return f"{value / optimum:.2f}" if math.isfinite(optimum) else "n/a"
+
+
+def _ranked_table(ranked: list[dict], n_agents: dict, optimum: float) -> list[str]:
+    lines = ["| rank | cues | agents | mean R (J/kg) [95 % interval] | / optimum |"
+             " separated from the next |", "|---:|---|---:|---|---:|---|"]
+    for k, r in enumerate(ranked):
+        sep = {True: "yes", False: "no", None: "-"}[r.get("separated_from_next")]
+        lines.append(f"| {k + 1} | {r['group']} | {n_agents[r['group']]} | "
+                     f"{_interval(r)} | {_fraction(r['mean'], optimum)} | {sep} |")
+    return lines
+
+
+def _answer(s: dict) -> list[str]:
+    best, opt = s["best_pair"], s["optimum_mean"]
+    line = (f"The best pair is **{best['pair']}**: mean R {_interval(best)} J/kg, "
+            f"{_fraction(best['mean'], opt)} of the optimum (B2, "
+            f"{opt:,.0f} J/kg over the starts).")
+    if best["runner_up"] is not None:
+        line += (f" It leads the runner-up, {best['runner_up']}, by "
+                 f"{best['margin']:,.0f} J/kg; the probability that it is truly the"
+                 f" best of the 66 pairs (bootstrap over each pair's agents, i.e. "
+                 f"its seeds and training starts) is {best['p_best']:.2f}.")
+    top = sorted(best["p_best_by_pair"].items(), key=lambda kv: -kv[1])[:4]
+    line += " P(best pair): " + ", ".join(f"{p} {v:.2f}" for p, v in top) + "."
+    return [line]
+
+
+def _paper_s4(s: dict) -> list[str]:
+    checks = s["paper_s4"]
+    lines = ["The paper ranks its nine retrained sets tau + V_w, then tau + a_w, "
+             "then tau (section 3.3.2). Among the same nine sets retrained here:",
+             "", "| set | paper's rank | B1 rank of 9 | P(B1 rank = paper's) | "
+             "holds |", "|---|---:|---:|---:|---|"]
+    for c in checks["claims"]:
+        holds = "yes" if c["rank"] == c["paper_rank"] else "no"
+        lines.append(f"| {c['set']} | {c['paper_rank']} | {c['rank']} | "
+                     f"{c['p_rank']:.2f} | {holds} |")
+    order = ", ".join(r["group"] for r in checks["ranked"])
+    lines += ["", f"B1's order of the nine, best first: {order}. P is the share of "
+              "bootstrap resamples (each set's agents drawn with replacement) in "
+              "which the set holds the paper's rank."]
+    return lines
+
+
+def _leave_one_out(s: dict) -> list[str]:
+    everything = s["set_means"].get("all", float("nan"))
+    lines = [f"All 12 cues: {everything:,.0f} J/kg. Retrained without one cue, "
+             "costliest loss first; the paper's S1 (masking one agent, Fig. 8) "
+             f"names {', '.join(paper.S1_MOST_HARMFUL)} as the most harmful "
+             "losses.", "",
+             "| without | mean R (J/kg) [95 % interval] | loss vs all 12 | paper S1 "
+             "rank |", "|---|---|---:|---:|"]
+    for r in s["leave_one_out"]:
+        rank = (paper.S1_MOST_HARMFUL.index(r["cue"]) + 1
+                if r["cue"] in paper.S1_MOST_HARMFUL else "-")
+        lines.append(f"| {r['cue']} | {_interval(r)} | {r['loss']:+,.0f} | {rank} |")
+    return lines
+
+
+def _gains(s: dict) -> list[str]:
+    gains = np.asarray(s["gain_matrix"], float)
+    pairs = [(gains[i, j], set_label((CUE_NAMES[i], CUE_NAMES[j])))
+             for i in range(len(CUE_NAMES)) for j in range(i + 1, len(CUE_NAMES))
+             if np.isfinite(gains[i, j])]
+    pairs.sort(reverse=True)
+    best = ", ".join(f"{label} {g:+,.0f}" for g, label in pairs[:5])
+    worst = ", ".join(f"{label} {g:+,.0f}" for g, label in pairs[-5:][::-1])
+    added = np.nanmean(gains, axis=1)
+    order = np.argsort(-added)
+    per_cue = ", ".join(f"{CUE_NAMES[i]} {added[i]:+,.0f}" for i in order)
+    return [f"R of the pair minus the better of its two cues alone (J/kg; "
+            f"figures/{figs.GAINS}). Largest: {best}. Most negative: {worst}.",
+            "", f"Mean over its 11 partners of what pairing adds, per cue: "
+            f"{per_cue}."]
+
+
+def _throughput(manifest: dict, spec: dict, n_agents: int) -> list[str]:
+    times = manifest.get("stage_seconds", {})
+    lines = _stage_times(times)
+    if "train" in times:
+        rate = n_agents * spec["total_steps"] / times["train"]
+        total = sum(v for k, v in times.items() if k in STAGE_ORDER
+                    and k != "train_first_chunk_incl_compile")
+        lines += ["", f"End to end (the stages above): {seconds(total)}. "
+                  f"Training: {n_agents} agents x {spec['total_steps']:,} steps "
+                  f"in {times['train']:,.0f} s: {rate:,.0f} agent-steps/s "
+                  "(validation flights and checkpoints included), on "
+                  f"{', '.join(manifest.get('devices', []))}."]
+    return lines
+
+
+def write_report(run_path: Path, out: Path | None = None) -> Path:
+    """report.md from results.csv's summary (figures/ and summary.json first)."""
+    s = figs.read_summary(run_path)
+    manifest = json.loads((run_path / "manifest.json").read_text())
+    spec = manifest["spec"]
+    n_agents = sum(s["n_agents"].values())
+    per_set = max(s["n_agents"].values())
+    lines = [
+        "# B1: every single cue, pair and leave-one-out retrained", "",
+        f"Preset {spec['preset']}: {len(s['n_agents'])} cue sets x {per_set} agents "
+        f"({len(spec['s4_train_starts'])} training starts x {spec['s4_seeds']} "
+        f"seeds), {spec['total_steps']:,} steps each, a critic update every "
+        f"{spec['update_every']} s, critic {spec['critic']}; each agent's best "
+        "validated snapshot flown from the evaluation starts "
+        f"{', '.join(str(k) for k in spec['eval_starts'])}. Mean R: over a set's "
+        "agents of each agent's mean over the starts. Intervals: 95 % expanded "
+        "percentile bootstrap over the agents (docs/study.md, B1).", "",
+        "## The best pair", "", *_answer(s), "",
+        "## The paper's S4 conclusions", "", *_paper_s4(s), "",
+        f"## The top {figs.TOP_N} of the {len(s['n_agents'])} sets", "",
+        *_ranked_table(s["ranking"][:figs.TOP_N], s["n_agents"], s["optimum_mean"]),
+        "", "## Single cues", "",
+        *_ranked_table(s["singles"], s["n_agents"], s["optimum_mean"]), "",
+        "## Leave one out", "", *_leave_one_out(s), "",
+        "## What each cue adds", "", *_gains(s), "",
+        "## Figures", "",
+        f"- figures/{figs.HEATMAP}: mean R of every pair, single cues on the "
+        "diagonal, the paper's S4 sets outlined",
+        f"- figures/{figs.GAINS}: what each cue adds to each other",
+        f"- figures/{figs.LEAVE_ONE_OUT}: leave-one-out with intervals",
+        f"- figures/{figs.TOP}: the top {figs.TOP_N} with intervals", "",
+        "## Time", "", *_throughput(manifest, spec, n_agents), ""]
+    path = out or run_path / REPORT
+    atomic_write_text(path, "\n".join(lines))
+    return path
