@@ -126,7 +126,7 @@ def part_seconds(cfg, env, params, state, steps: int, repeats: int) -> dict:
         cobs = fixed.get("critic_obs")
         return actor_update(cfg, nets, s, fixed["obs"], cobs)[0]
 
-    per_step = {"env step (auto-reset)": (env_step, 1.0), "reset alone": (reset, 0.0),
+    per_step = {"env step (auto-reset)": (env_step, 1.0), "reset alone": (reset, None),
                 "acting (actor forward)": (act, 1.0), "buffer add": (add, 1.0),
                 "buffer sample (256)": (sample, 1.0 / cfg.update_every),
                 "critic update": (critic, 1.0 / cfg.update_every),
@@ -144,6 +144,7 @@ def amortised_seconds(spec, state, n: int, repeats: int) -> dict:
     table = spec.agents()[-1:] * n
     validator = select.Validator(spec, table)
     policy = agents.policy_of(state)
+    validator.returns(policy)  # compile first
     val = statistics.median(_time(lambda: validator.returns(policy))
                             for _ in range(max(1, repeats // 2)))
     with tempfile.TemporaryDirectory() as tmp:
@@ -167,23 +168,29 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     n, steps = args.agents, args.steps
-    paper_rate, _ = chunk_rate(PRESETS["paper"], n, steps, args.repeats)
-    full = FULL_PRESETS["full"]
+    paper, full = PRESETS["paper"], FULL_PRESETS["full"]
+    paper_rate, _ = chunk_rate(paper, n, steps, args.repeats)
+    small = dataclasses.replace(paper, buffer_size=full.buffer_size)
+    small_rate, _ = chunk_rate(small, n, steps, args.repeats)
     full_rate, (cfg, env, params, state) = chunk_rate(full, n, steps, args.repeats)
-    print(f"{n} agents x {steps} steps on {jax.devices()[0]}: training loop "
-          f"{paper_rate:,.0f} agent-steps/s with the paper preset's settings, "
-          f"{full_rate:,.0f} with the full study's: ratio full / paper "
-          f"{full_rate / paper_rate:.2f}")
+    print(f"{n} agents x {steps} steps on {jax.devices()[0]}, training loop "
+          "agent-steps/s:\n"
+          f"  paper preset (update every step, buffer 100k): {paper_rate:,.0f}\n"
+          f"  the same, buffer {full.buffer_size:,}: {small_rate:,.0f} "
+          f"(x{small_rate / paper_rate:.2f})\n"
+          f"  full study (update every 2 s, buffer {full.buffer_size:,}): "
+          f"{full_rate:,.0f} (x{full_rate / paper_rate:.2f} the paper preset's)")
     parts = part_seconds(cfg, env, params, state, steps, args.repeats)
     chunk_us = 1e6 / full_rate
-    rows = [(name, 1e6 * sec * per) for name, (sec, per) in parts.items()]
+    rows = [(name, 1e6 * sec * per) for name, (sec, per) in parts.items()
+            if per is not None]
     rows += [(k, 1e6 * v) for k, v in amortised_seconds(full, state, n,
                                                         args.repeats).items()]
     print(f"\n| part (full study's settings) | us per agent-step | share of the "
           f"loop's {chunk_us:.0f} us |\n|---|---:|---:|")
     for name, us in rows:
         print(f"| {name} | {us:.1f} | {us / chunk_us:.2f} |")
-    inside = sum(us for name, us in rows[:len(parts)] if name != "reset alone")
+    inside = sum(us for _, us in rows[:len(rows) - 2])
     print(f"| sum of the loop's parts (reset inside the env step) | {inside:.1f} | "
           f"{inside / chunk_us:.2f} |")
     print(f"\nreset alone, per reset: {1e6 * parts['reset alone'][0]:.1f} us "

@@ -28,7 +28,8 @@ SUBCOMMANDS = sorted(_subparsers())
 
 
 def test_every_sub_command_is_listed():
-    assert SUBCOMMANDS == ["animate", "evaluate", "optimum", "paper", "robust", "train"]
+    assert SUBCOMMANDS == ["animate", "evaluate", "full", "optimum", "paper", "robust",
+                           "train"]
 
 
 @pytest.mark.parametrize("name", SUBCOMMANDS)

@@ -70,6 +70,42 @@ def test_gains_are_the_pair_minus_the_better_single():
     assert np.isnan(gains[0, 0])
 
 
+@pytest.fixture
+def synthetic_csv(tmp_path):
+    """results.csv as B1 writes it (labels in full_cue_sets' order), 3 agents a
+    set from 2 starts, R drawn at random."""
+    from sweeps.spec import cue_label
+    from sweeps.storage.results import write_csv
+
+    rng = np.random.default_rng(5)
+    rows, agent = [], 0
+    for cues in full_cue_sets():
+        for _ in range(3):
+            for start in (0, 4):
+                rows.append({"stage": "B1", "cues_live": cue_label(cues),
+                             "agent": agent, "eval_start": start,
+                             "R": float(rng.normal(3000.0, 1500.0))})
+            agent += 1
+    path = tmp_path / "results.csv"
+    write_csv(path, rows)
+    return path
+
+
+def test_heat_map_cells_match_a_synthetic_results_csv(synthetic_csv, tmp_path):
+    from sweeps.storage.results import read_csv
+
+    means = _csv_means(synthetic_csv)
+    want = np.array([[means[frozenset({a, b})] for b in CUE_NAMES]
+                     for a in CUE_NAMES])
+    summary = b1.summary(read_csv(synthetic_csv), optimum_mean=6000.0)
+    drawn = figs.fig_pairs(np.asarray(summary["pair_matrix"], float), tmp_path)
+    np.testing.assert_allclose(np.asarray(drawn), want, rtol=1e-12)
+    gains = np.asarray(summary["gain_matrix"])
+    i, j = CUE_NAMES.index("tau"), CUE_NAMES.index("V_w")
+    assert gains[i, j] == pytest.approx(want[i, j] - max(want[i, i], want[j, j]))
+    assert summary["n_agents"]["tau+V_w"] == 3
+
+
 @pytest.fixture(scope="module")
 def full_tiny(tmp_path_factory):
     from sweeps.cli import main
@@ -94,6 +130,7 @@ def _csv_means(path) -> dict[frozenset, float]:
     return {s: sum(v) / len(v) for s, v in by_set.items()}
 
 
+@pytest.mark.slow  # the tiny preset end to end: about 90 s
 def test_results_have_every_agent_from_every_start(full_tiny):
     spec = FULL_PRESETS["tiny"]
     with (full_tiny / "results.csv").open() as f:
@@ -111,6 +148,7 @@ def test_results_have_every_agent_from_every_start(full_tiny):
         assert heading in report
 
 
+@pytest.mark.slow  # the tiny preset end to end: about 90 s
 def test_heat_map_cells_match_results_csv(full_tiny, tmp_path):
     means = _csv_means(full_tiny / "results.csv")
     want = np.array([[means[frozenset({a, b})] for b in CUE_NAMES]
@@ -125,6 +163,7 @@ def test_heat_map_cells_match_results_csv(full_tiny, tmp_path):
     assert ranked == sorted(ranked, reverse=True) and len(ranked) == 91
 
 
+@pytest.mark.slow  # the tiny preset end to end: about 90 s
 def test_resume_of_a_finished_run_rewrites_nothing(full_tiny):
     from sweeps.cli import main
 

@@ -83,14 +83,19 @@ def fig_gains(gains: np.ndarray, folder: Path) -> None:
           "each set's agents.")
 
 
-def _interval_bars(ax, table: list[dict], labels: list[str], colour) -> None:
+def _interval_dots(ax, table: list[dict], labels: list[str], colours) -> None:
+    """One row per set, first at the top: a dot at the mean, whiskers to the
+    interval (an axis that fits them, not from zero: the differences show)."""
     y = np.arange(len(table))[::-1]
     mean = np.array([r["mean"] for r in table])
     low = np.array([r["low"] for r in table])
     high = np.array([r["high"] for r in table])
     err = np.nan_to_num(np.stack([mean - low, high - mean]), nan=0.0)
-    ax.barh(y, mean, xerr=err, color=colour, capsize=3)
+    for k, colour in enumerate(colours):
+        ax.errorbar(mean[k], y[k], xerr=err[:, k:k + 1], fmt="o", color=colour,
+                    capsize=3)
     ax.set_yticks(y, labels)
+    ax.grid(axis="x", alpha=0.3)
 
 
 def fig_leave_one_out(table: list[dict], everything: float, folder: Path,
@@ -102,13 +107,13 @@ def fig_leave_one_out(table: list[dict], everything: float, folder: Path,
         mark = (f"  (paper S1 #{paper.S1_MOST_HARMFUL.index(r['cue']) + 1})"
                 if r["cue"] in paper.S1_MOST_HARMFUL else "")
         labels.append(f"all but {r['cue']}{mark}")
-    _interval_bars(ax, table, labels, "C0")
+    _interval_dots(ax, table, labels, ["C0"] * len(table))
     ax.axvline(everything, color="k", linestyle="--", label="all 12 cues")
     ax.set_xlabel("mean R over agents and starts (J/kg)")
-    ax.legend(loc="lower right")
+    ax.legend(loc="lower left")
     ax.set_title("B1: leave one cue out, retrained (the costliest loss at the top)")
     _save(fig, folder, LEAVE_ONE_OUT,
-          f"Bar: mean over {who}; whisker: 95 % expanded-percentile bootstrap "
+          f"Dot: mean over {who}; whisker: 95 % expanded-percentile bootstrap "
           "interval over the agents.\n'paper S1 #k': the paper's k-th most harmful "
           "missing cue (Fig. 8, masking one agent, not retraining).")
 
@@ -120,15 +125,15 @@ def fig_top(ranked: list[dict], optimum: float, folder: Path,
     fig, ax = plt.subplots(figsize=(7.0, 5.6))
     paper_sets = {b1.set_label(c) for c in S4_COMBOS}
     colours = ["C1" if r["group"] in paper_sets else "C0" for r in top]
-    _interval_bars(ax, top, [r["group"] for r in top], colours)
+    _interval_dots(ax, top, [r["group"] for r in top], colours)
     if np.isfinite(optimum):
         ax.axvline(optimum, color="k", linestyle="--", label="optimum (B2)")
-        ax.legend(loc="lower right")
+        ax.legend(loc="upper left")
     ax.set_xlabel("mean R over agents and starts (J/kg)")
     ax.set_title(f"B1: the {len(top)} best cue sets of 91")
-    _save(fig, folder, TOP, f"Bar: mean over {who}; whisker: 95 % bootstrap "
-          "interval; orange: one of the paper's nine S4 sets. Dashed: B2's mean "
-          "over the eight starts.")
+    _save(fig, folder, TOP, f"Dot: mean over {who}; whisker: 95 % bootstrap "
+          "interval;\norange: one of the paper's nine S4 sets. Dashed: B2's mean "
+          "over the evaluation starts.")
 
 
 def agents_text(summary: dict) -> str:

@@ -119,6 +119,15 @@ def _throughput(manifest: dict, spec: dict, n_agents: int) -> list[str]:
     return lines
 
 
+def _preview(spec: dict) -> list[str]:
+    """A warning line for the small presets: their numbers are not the study's."""
+    if spec["preset"] == "full":
+        return []
+    return [f"**A preview** ({spec['preset']}): the whole pipeline at a small budget"
+            " (fewer agents and steps than the full preset); its rankings and "
+            "intervals show the outputs' shape, not the study's answer.", ""]
+
+
 def write_report(run_path: Path, out: Path | None = None) -> Path:
     """report.md from results.csv's summary (figures/ and summary.json first)."""
     s = figs.read_summary(run_path)
@@ -136,6 +145,7 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
         f"{', '.join(str(k) for k in spec['eval_starts'])}. Mean R: over a set's "
         "agents of each agent's mean over the starts. Intervals: 95 % expanded "
         "percentile bootstrap over the agents (docs/study.md, B1).", "",
+        *_preview(spec),
         "## The best pair", "", *_answer(s), "",
         "## The paper's S4 conclusions", "", *_paper_s4(s), "",
         f"## The top {figs.TOP_N} of the {len(s['n_agents'])} sets", "",

@@ -75,8 +75,9 @@ def save_snapshot(run_path: Path, chunk: int, state, validator: Validator
     process flies and gathers; process 0 writes)."""
     policy = agents.policy_of(state)
     returns = validator.returns(policy)
-    # the batch may hold padding agents after the table's (stages.train)
-    leaves = [x[:validator.n_agents] for x in to_host(jax.tree.leaves(policy))]
+    # the batch may hold padding agents after the table's (stages.train): keep
+    # the validated ones
+    leaves = [x[:len(returns)] for x in to_host(jax.tree.leaves(policy))]
     if not is_main():
         return returns
     path = _file(run_path, chunk)
