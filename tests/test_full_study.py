@@ -14,7 +14,7 @@ import pytest
 from glider_jax import CUE_NAMES
 from sweeps.analysis import combinatorial as b1
 from sweeps.analysis import combinatorial_figures as figs
-from sweeps.analysis.intervals import probability_best
+from sweeps.analysis.intervals import probability_best, rank_probabilities
 from sweeps.spec import FULL_PRESETS, full_cue_sets
 from sweeps.stages.train import padded_size
 
@@ -53,7 +53,7 @@ def test_rank_probabilities_are_distributions_and_agree_with_p_best():
     rng = np.random.default_rng(4)
     groups = {g: m + rng.normal(0.0, 300.0, 9) for g, m in
               (("a", 5000.0), ("b", 4900.0), ("c", 1000.0))}
-    probs = b1.rank_probabilities(groups, seed=7, resamples=4000)
+    probs = rank_probabilities(groups, seed=7, resamples=4000)
     table = np.stack(list(probs.values()))
     np.testing.assert_allclose(table.sum(axis=0), 1.0)
     np.testing.assert_allclose(table.sum(axis=1), 1.0)

@@ -11,9 +11,8 @@ import numpy as np
 
 from glider_jax import CUE_NAMES
 from sweeps.analysis.intervals import (
-    RESAMPLES,
-    bootstrap_means,
     mean_interval,
+    rank_probabilities,
     ranked_intervals,
 )
 from sweeps.spec import S4_COMBOS, cue_label, full_cue_sets
@@ -102,22 +101,6 @@ def leave_one_out(means: dict[str, np.ndarray]) -> list[dict]:
     return sorted(out, key=lambda r: r["mean"])
 
 
-def rank_probabilities(groups: dict[str, np.ndarray], seed: int = SEED,
-                       resamples: int = RESAMPLES) -> dict[str, np.ndarray]:
-    """P(group ranks k-th by mean), k = 0 best, by resampling every group's agents
-    independently (the resamples intervals.probability_best draws, so column 0
-    is its P(best))."""
-    names = list(groups)
-    draws = np.stack([bootstrap_means(np.asarray(groups[g], float)[
-        np.isfinite(np.asarray(groups[g], float))], seed + i, resamples)
-        for i, g in enumerate(names)])
-    order = np.argsort(-draws, axis=0, kind="stable")  # (rank, resample) -> group
-    counts = np.zeros((len(names), len(names)))
-    for rank in range(len(names)):
-        counts[:, rank] = np.bincount(order[rank], minlength=len(names))
-    return {g: counts[i] / resamples for i, g in enumerate(names)}
-
-
 def pair_labels() -> list[str]:
     """The 66 pairs' labels."""
     return [set_label(s) for s in full_cue_sets() if len(s) == 2]
@@ -128,7 +111,7 @@ def best_pair(means: dict[str, np.ndarray]) -> dict:
     P(best among the pairs)."""
     pairs = {p: means[p] for p in pair_labels() if p in means}
     ranked = ranking(pairs, list(pairs))
-    probs = rank_probabilities(pairs)
+    probs = rank_probabilities(pairs, SEED)
     first, second = ranked[0], ranked[1] if len(ranked) > 1 else None
     return {"pair": first["group"], "mean": first["mean"], "low": first["low"],
             "high": first["high"], "p_best": float(probs[first["group"]][0]),
@@ -142,7 +125,7 @@ def paper_s4_checks(means: dict[str, np.ndarray]) -> dict:
     retrained sets in B1's agents: each set's rank and P(it holds that rank)."""
     nine = {set_label(c): means[set_label(c)] for c in S4_COMBOS
             if set_label(c) in means}
-    probs = rank_probabilities(nine)
+    probs = rank_probabilities(nine, SEED)
     ranked = ranking(nine, list(nine))
     order = [r["group"] for r in ranked]
     claims = []

@@ -92,13 +92,23 @@ def ranked_intervals(groups: dict[str, np.ndarray], seed: int,
     return rows
 
 
+def rank_probabilities(groups: dict[str, np.ndarray], seed: int,
+                       resamples: int = RESAMPLES) -> dict[str, np.ndarray]:
+    """P(group ranks k-th by mean), k = 0 the best, (n_groups,) per group, by
+    resampling every group's agents independently ``resamples`` times."""
+    names = list(groups)
+    draws = np.stack([bootstrap_means(np.asarray(groups[g], float)[
+        np.isfinite(np.asarray(groups[g], float))], seed + i, resamples)
+        for i, g in enumerate(names)])
+    order = np.argsort(-draws, axis=0, kind="stable")  # (rank, resample) -> group
+    counts = np.stack([np.bincount(order[k], minlength=len(names))
+                       for k in range(len(names))], axis=1)
+    return {g: counts[i] / resamples for i, g in enumerate(names)}
+
+
 def probability_best(groups: dict[str, np.ndarray], seed: int,
                      resamples: int = RESAMPLES) -> dict[str, float]:
     """P(each group has the highest mean), by resampling every group's agents
     independently ``resamples`` times."""
-    names = list(groups)
-    means = np.stack([bootstrap_means(np.asarray(groups[g], float)[
-        np.isfinite(np.asarray(groups[g], float))], seed + i, resamples)
-        for i, g in enumerate(names)])
-    wins = np.bincount(np.argmax(means, axis=0), minlength=len(names))
-    return {g: float(w / resamples) for g, w in zip(names, wins, strict=True)}
+    probs = rank_probabilities(groups, seed, resamples)
+    return {g: float(p[0]) for g, p in probs.items()}
