@@ -17,6 +17,7 @@ from pathlib import Path
 
 import jax
 
+from sweeps.analysis import combinatorial_figures, combinatorial_report
 from sweeps.distributed import is_main
 from sweeps.spec import StudySpec
 from sweeps.stages import select
@@ -35,20 +36,10 @@ def run_full(run: RunDir, spec: StudySpec, on_chunk=None) -> None:
     run_stage(run, "train", lambda: train_stage(run, spec, on_chunk))
     run_stage(run, "evaluate", lambda: evaluate_stage(run, spec))
     run_stage(run, "optimum", lambda: optimum_stage(run, spec))
-    run_stage(run, "figures", lambda: is_main() and _figures(Path(run.path)))
-    run_stage(run, "report", lambda: is_main() and _report(Path(run.path)))
-
-
-def _figures(run_path: Path) -> None:
-    from sweeps.analysis import combinatorial_figures
-
-    combinatorial_figures.make_all(run_path)
-
-
-def _report(run_path: Path) -> None:
-    from sweeps.analysis import combinatorial_report
-
-    combinatorial_report.write_report(run_path)
+    run_stage(run, "figures",
+              lambda: is_main() and combinatorial_figures.make_all(Path(run.path)))
+    run_stage(run, "report",
+              lambda: is_main() and combinatorial_report.write_report(Path(run.path)))
 
 
 def evaluate_stage(run: RunDir, spec: StudySpec) -> None:
