@@ -14,8 +14,10 @@ evaluation starts of sweeps.spec (heading +x) with its own cues; the table gives
 the median, best and worst over the seeds of each agent's mean R over the eight
 (J/kg). The critic is "sym" (the actor's observation), "priv" (SoaringEnv's
 critic observation: the 12 cues unmasked) or "priv+EXTRA+..." (plus the named
-glider_jax.CRITIC_EXTRAS). Setup names: "[CUES:]CRITIC", CUES a "+"-joined cue
-list (default tau+V_w), e.g. "sym", "priv+altitude", "tau:priv", "a_w:sym".
+glider_jax.CRITIC_EXTRAS). Setup names: "[CUES:]CRITIC[@MEMORY]", CUES a
+"+"-joined cue list (default tau+V_w), e.g. "sym", "priv+altitude", "tau:priv",
+"a_w:sym"; MEMORY "F" or "Fa" wraps the env in glider_jax.memory.CueMemory with F
+past frames and ("a") the last action, e.g. "tau:priv@1a".
 Seeds are fold_in(PRNGKey(0), --seed-offset + i), the same for every setup.
 """
 
@@ -43,9 +45,22 @@ def _args() -> argparse.Namespace:
     return p.parse_args()
 
 
+def parse_memory(name: str) -> tuple[str, tuple[int, bool] | None]:
+    """(setup name without memory, (frames, last_action) or None): a suffix
+    "@Fa" or "@F" gives glider_jax.CueMemory(frames=F, last_action="a" given)."""
+    base, sep, memory = name.partition("@")
+    if not sep:
+        return base, None
+    frames = memory.rstrip("a")
+    if not frames.isdigit():
+        raise ValueError(f"setup {name!r} is invalid; allowed memory suffix @F or "
+                         "@Fa (F past frames, a: the last action)")
+    return base, (int(frames), memory.endswith("a"))
+
+
 def parse_setup(name: str) -> tuple[tuple[str, ...], str, tuple[str, ...]]:
     """(live cues, TD3Config.critic, critic extras) of a setup name."""
-    cues, _, critic = name.rpartition(":")
+    cues, _, critic = parse_memory(name)[0].rpartition(":")
     live = tuple(cues.split("+")) if cues else ("tau", "V_w")
     kind, *extras = critic.split("+")
     if kind not in ("sym", "priv") or (kind == "sym" and extras):
@@ -68,6 +83,11 @@ def run_setup(name: str, args, mesh) -> dict:
 
     live, critic, extras = parse_setup(name)
     env = SoaringEnv(critic_extras=extras)
+    memory = parse_memory(name)[1]
+    if memory is not None:
+        from glider_jax.memory import CueMemory
+
+        env = CueMemory(env, frames=memory[0], last_action=memory[1])
     cfg = agents.TD3Config(total_steps=args.steps, reward_scale=REWARD_SCALE,
                            actor_hidden=(64, 64), critic_hidden=(64, 64),
                            critic=critic, **STUDY_TD3)

@@ -355,6 +355,27 @@ class SoaringEnv:
         }
 
 
+def auto_reset_step(env, key: jax.Array, state, action, params):
+    """gymnax's auto-resetting ``step`` of a wrapper env from its ``step_env``
+    and ``reset``: at the episode's end the reset's observation and state, with
+    the pre-reset observation (and critic observation, when ``env`` has
+    ``critic_observation``) in info["final_observation"] and
+    info["final_critic_observation"]."""
+    key_step, key_reset = jax.random.split(key)
+    obs, new_state, reward, terminated, truncated, info = env.step_env(
+        key_step, state, action, params)
+    obs_reset, state_reset = env.reset(key_reset, params)
+    done = terminated | truncated
+    info = dict(info, final_observation=obs, terminated=terminated,
+                truncated=truncated)
+    if hasattr(env, "critic_observation"):
+        info["final_critic_observation"] = env.critic_observation(params, new_state)
+    state_out = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_reset,
+                             new_state)
+    return (jnp.where(done, obs_reset, obs), state_out, reward, terminated,
+            truncated, info)
+
+
 def cue_mask_from_names(names) -> np.ndarray:
     """A (12,) 0/1 mask with the named cues live."""
     mask = np.zeros(NUM_CUES)

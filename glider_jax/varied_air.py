@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from glider_jax.env import EnvState, SoaringEnv
+from glider_jax.env import EnvState, SoaringEnv, auto_reset_step
 from glider_jax.env_params import EnvParams
 from glider_jax.thermals import (
     GAUSSIAN_MAX_SLOPE,
@@ -210,16 +210,4 @@ class VariedAirEnv:
     def step(self, key, state: VariedAirState, action, params=None):
         """One agent step; at the episode's end a reset into new air (gymnax)."""
         params = self.default_params if params is None else params
-        key_step, key_reset = jax.random.split(key)
-        obs, new_state, reward, terminated, truncated, info = self.step_env(
-            key_step, state, action, params)
-        obs_reset, state_reset = self.reset(key_reset, params)
-        done = terminated | truncated
-        info = dict(info, final_observation=obs, terminated=terminated,
-                    truncated=truncated,
-                    final_critic_observation=self.critic_observation(params,
-                                                                     new_state))
-        state_out = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_reset,
-                                 new_state)
-        return (jnp.where(done, obs_reset, obs), state_out, reward, terminated,
-                truncated, info)
+        return auto_reset_step(self, key, state, action, params)

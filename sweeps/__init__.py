@@ -6,15 +6,17 @@ in order) -> stages/ (train, fly, mask, select, optimum, pilot) -> storage/ (wha
 run keeps on disk); analysis/ reads the results back. spec.py says what is
 trained and flown; distributed.py spreads the agents over the devices.
 
-For Python: ``sweeps.load_agents(run_dir)`` -> (policy batch, agent table) and
+For Python: ``sweeps.load_agents(run_dir)`` -> (policy batch, agent table),
+``sweeps.agent_env(run_dir)`` (the env they fly in) and
 ``sweeps.flight_params(table, start, **env_fields)`` (each agent's own cues).
 """
 
-__all__ = ["flight_params", "load_agents"]
+__all__ = ["agent_env", "flight_params", "load_agents"]
 
 
 def __getattr__(name: str):
-    """load_agents and flight_params, imported on first use (they pull in JAX)."""
+    """load_agents, agent_env and flight_params, imported on first use (they pull
+    in JAX)."""
     if name in __all__:
         from sweeps import saved
 

@@ -19,7 +19,7 @@ import jax
 
 from sweeps.analysis import combinatorial_figures, combinatorial_report
 from sweeps.distributed import is_main
-from sweeps.spec import StudySpec
+from sweeps.spec import StudySpec, flight_env
 from sweeps.stages import select
 from sweeps.stages.fly import fly, rows
 from sweeps.stages.mask import own_cue_flights
@@ -49,7 +49,7 @@ def evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     chosen = read_selection(run.path / AGENTS)
     batch = own_cue_flights(table, range(len(table)), spec.group, spec.eval_starts)
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 10_000)
-    flown = fly(policy, batch, key, label=spec.group)
+    flown = fly(policy, batch, key, env=flight_env(spec), label=spec.group)
     write_csv(run.path / "results.csv",
               select.with_selection(rows(batch, flown, table), chosen),
               overwrite=True)

@@ -6,19 +6,29 @@ from pathlib import Path
 
 import agents
 from glider_jax.sharding import stack_trees
-from sweeps.spec import AgentSpec, eval_params
+from sweeps.spec import AgentSpec, eval_params, flight_env
 from sweeps.stages.train import td3_config
-from sweeps.storage.policies import load_policies
+from sweeps.storage.policies import load_policies, read_spec
+
+
+def _agents_folder(run_dir: str | Path) -> Path:
+    path = Path(run_dir)
+    return path / "agents" if (path / "agents").is_dir() else path
 
 
 def load_agents(run_dir: str | Path) -> tuple[agents.Policy, list[AgentSpec]]:
     """The saved agents of a run folder (or its agents/): (policy batch over the
     agents, their table: group, cues, training start, seed). For Python users;
-    ``glider-sweep evaluate`` reads the same."""
-    path = Path(run_dir)
-    path = path / "agents" if (path / "agents").is_dir() else path
-    policy, table, _ = load_policies(path, td3_config)
+    ``glider-sweep evaluate`` reads the same. They fly in agent_env(run_dir)."""
+    policy, table, _ = load_policies(_agents_folder(run_dir), td3_config)
     return policy, table
+
+
+def agent_env(run_dir: str | Path):
+    """The env a run's saved agents fly in: glider_jax.SoaringEnv, wrapped in
+    glider_jax.memory.CueMemory when the run's actors remember past frames
+    (StudySpec.memory_frames); use it with agents.evaluate."""
+    return flight_env(read_spec(_agents_folder(run_dir)))
 
 
 def flight_params(table: list[AgentSpec], start: tuple[float, float] = (-50.0, -50.0),

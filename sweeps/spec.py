@@ -10,7 +10,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from glider_jax import CUE_NAMES, EnvParams, cue_mask_from_names, make_env_params
+from glider_jax import (
+    CUE_NAMES,
+    EnvParams,
+    SoaringEnv,
+    cue_mask_from_names,
+    make_env_params,
+)
+from glider_jax.memory import MAX_FRAMES, CueMemory
 
 _R = 50.0 * math.sqrt(2.0)
 #: The eight evaluation starts (paper Fig. 6; docs/study.md, Starts), m (north,
@@ -33,6 +40,8 @@ S4_COMBOS: tuple[tuple[str, ...], ...] = (
 GROUPS: tuple[str, ...] = ("S4", "B1")
 #: The critics a study may train (agents.TD3Config.critic).
 CRITICS: tuple[str, ...] = ("privileged", "symmetric")
+#: Most past frames an actor may remember (glider_jax.memory.MAX_FRAMES).
+MAX_MEMORY_FRAMES = MAX_FRAMES
 #: The training airs a study may use (StudySpec.air).
 AIRS: tuple[str, ...] = ("paper", "varied")
 #: S5's air conditions (sweeps.stages.robust.CONDITIONS, in this order); named
@@ -155,6 +164,12 @@ class StudySpec:
     #: The results' name of the retrained agents: "S4" (the paper's study) or
     #: "B1" (the full combinatorial study, glider-sweep full).
     group: str = "S4"
+    #: Past observations each actor sees beside the present one
+    #: (glider_jax.memory.CueMemory, frame stacking of its own cues; beyond the
+    #: paper, whose actor sees the present only: 0). With tau alone a memoryless
+    #: actor cannot tell the near side of the core from the far one
+    #: (agents/README.md, Memory).
+    memory_frames: int = 1
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
@@ -170,6 +185,9 @@ class StudySpec:
         if self.group not in GROUPS:
             raise ValueError(f"group = {self.group!r} is unknown; allowed: "
                              f"{', '.join(GROUPS)}")
+        if not 0 <= self.memory_frames <= MAX_MEMORY_FRAMES:
+            raise ValueError(f"memory_frames = {self.memory_frames!r} is out of "
+                             f"range; allowed: 0 to {MAX_MEMORY_FRAMES}")
         if self.update_every < 1 or self.buffer_size < 1:
             raise ValueError(f"update_every = {self.update_every!r}, buffer_size = "
                              f"{self.buffer_size!r}; allowed: integers >= 1")
@@ -203,6 +221,20 @@ class StudySpec:
                   "s4_train_starts": tuple(tuple(s) for s in d["s4_train_starts"]),
                   "eval_starts": tuple(d["eval_starts"])}
         return cls(**{**d, **tuples})
+
+
+def with_memory(env, spec: StudySpec):
+    """``env`` as the study's actors see it: wrapped in CueMemory when the spec
+    gives them past frames (StudySpec.memory_frames), else itself."""
+    if spec.memory_frames == 0:
+        return env
+    return CueMemory(env, frames=spec.memory_frames, last_action=False)
+
+
+def flight_env(spec: StudySpec):
+    """The env a study's policies fly in for validation and evaluation:
+    SoaringEnv with the spec's actor memory."""
+    return with_memory(SoaringEnv(), spec)
 
 
 PRESETS: dict[str, StudySpec] = {
@@ -265,7 +297,7 @@ FULL_PRESETS: dict[str, StudySpec] = {
 _OPTIONAL_FIELDS: dict[str, object] = {"eval_starts": list(range(len(EVAL_STARTS))),
                                        "critic": "symmetric", "air": "paper",
                                        "update_every": 1, "buffer_size": 100_000,
-                                       "group": "S4"}
+                                       "group": "S4", "memory_frames": 0}
 LEGACY_DEFAULTS = _OPTIONAL_FIELDS
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from sweeps.analysis import aggregate, figures, report
 from sweeps.distributed import is_main, is_multiprocess, sync
-from sweeps.spec import EVAL_STARTS, StudySpec
+from sweeps.spec import EVAL_STARTS, StudySpec, flight_env
 from sweeps.stages import select
 from sweeps.stages.fly import fly, merge, rows, trajectories
 from sweeps.stages.mask import candidate_table, masking_flights, own_flights
@@ -116,7 +116,8 @@ def _evaluate(run: RunDir, spec: StudySpec) -> None:
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 10_000)
     starts = spec.eval_starts
     own = own_flights(table, starts)  # S0, S4
-    flown_own = fly(policy, own, key, label="S0+S4")
+    env = flight_env(spec)
+    flown_own = fly(policy, own, key, env=env, label="S0+S4")
     own_rows = select.with_selection(rows(own, flown_own, table), chosen)
     best = aggregate.best_s0_agent(own_rows)
     # S1-S3 on every S0 seed, each holding cues at values from its own flights;
@@ -130,7 +131,8 @@ def _evaluate(run: RunDir, spec: StudySpec) -> None:
             reference = own_reference
     candidates = seeds_candidates[best]
     masked = merge(*masked)
-    flown_masked = fly(policy, masked, jax.random.fold_in(key, 1), label="S1-S3")
+    flown_masked = fly(policy, masked, jax.random.fold_in(key, 1), env=env,
+                       label="S1-S3")
     pilot_rows, pilot_traj = pilot_flights(starts, jax.random.fold_in(key, 2))  # B3
     all_rows = (own_rows
                 + select.with_selection(rows(masked, flown_masked, table), chosen)
@@ -175,10 +177,11 @@ def _animation(run: RunDir, spec: StudySpec) -> None:
     out = run.path / figures.FIGURES / ANIMATION
     if out.is_file():  # written by an attempt killed after it
         return
-    policy, table, _ = load_policies(run.path / AGENTS, td3_config)
+    policy, table, spec = load_policies(run.path / AGENTS, td3_config)
     best = json.loads((run.path / "results.json").read_text())["best_s0_agent"]
     starts = [s for s in ANIMATION_STARTS if s in spec.eval_starts]
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 20_000)
-    flights, updraft = animation.fly_agent(policy, table, best, starts, key)
+    flights, updraft = animation.fly_agent(policy, table, best, starts, key,
+                                           env=flight_env(spec))
     animation.render(flights, updraft, out, f"The all-cue agent (S0, agent {best}) "
                      "in the paper's updraft", stride=ANIMATION_STRIDE, dpi=80)

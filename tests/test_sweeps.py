@@ -13,9 +13,8 @@ import numpy as np
 import pytest
 
 import agents
-from glider_jax import SoaringEnv
 from sweeps.cli import main
-from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, eval_params, preset
+from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, eval_params, flight_env, preset
 from sweeps.stages.train import td3_config
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import read_csv
@@ -68,7 +67,7 @@ def test_candidates_are_statistics_of_the_reference_flight(tiny_run):
 def test_csv_returns_equal_agents_evaluate(tiny_run):
     """R in the CSV equals agents.evaluate for the saved agents and the same
     starts, cue masks and fixed values (held cues from the candidates)."""
-    policy, table, _ = load_policies(tiny_run / "agents", td3_config)
+    policy, table, spec = load_policies(tiny_run / "agents", td3_config)
     rows = read_csv(tiny_run / "results.csv")
     traj = np.load(tiny_run / "trajectories.npz")
     cand = {int(a): c for a, c in zip(traj["candidates_agent"],
@@ -77,7 +76,7 @@ def test_csv_returns_equal_agents_evaluate(tiny_run):
     np.testing.assert_array_equal(cand[best], traj["candidates"])
     picked = [r for r in rows if r["stage"] in ("S0", "S4")][:6]
     picked += [r for r in rows if r["stage"] in ("S1", "S2", "S3")][::60]
-    env = SoaringEnv()
+    env = flight_env(spec)  # SoaringEnv with the actors' memory
     for r in picked:
         start = EVAL_STARTS[r["eval_start"]]
         if r["fixed_choice"] == "live":
@@ -171,7 +170,7 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
     np.testing.assert_array_equal(chosen["kept_chunk"],
                                   len(files) - 1 - np.argmax(val[::-1], axis=0))
     leaves = jax.tree.leaves(policy)
-    env = SoaringEnv()
+    env = flight_env(spec)
     for a, agent in enumerate(table):
         k = chosen["kept_chunk"][a]
         snap = np.load(files[k])
@@ -188,17 +187,17 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
 
 def test_rollouts_compile_once_across_stages(tiny_run):
     """Validation, evaluation and later calls share one compiled rollout block,
-    although each creates its own SoaringEnv."""
+    although each creates its own env (SoaringEnv with the actors' memory)."""
     from agents.evaluate import batched_rollouts
     from sweeps.stages.fly import RolloutBatch, fly
 
-    policy, table, _ = load_policies(tiny_run / "agents", td3_config)
+    policy, table, spec = load_policies(tiny_run / "agents", td3_config)
     for n in (3, 5):
         batch = RolloutBatch()
         for a in range(n):
             batch.add(a % len(table), eval_params(EVAL_STARTS[a % 8], ()))
-        fly(policy, batch, jax.random.PRNGKey(n))
-    assert batched_rollouts(SoaringEnv(), 100, True)._cache_size() == 1
+        fly(policy, batch, jax.random.PRNGKey(n), env=flight_env(spec))
+    assert batched_rollouts(flight_env(spec), 100, True)._cache_size() == 1
 
 
 def test_every_figure_is_written_and_strips_put_the_baseline_first(tiny_run):

@@ -12,7 +12,7 @@ import pytest
 
 import agents
 import sweeps
-from glider_jax import GaussianUpdraft, SoaringEnv
+from glider_jax import NUM_CUES, GaussianUpdraft
 from sweeps.cli import main
 from sweeps.spec import EVAL_STARTS
 from sweeps.storage.results import read_csv
@@ -27,7 +27,9 @@ def test_load_agents_flies_the_saved_agents_as_the_study_did(tiny_run):
                                             "train_start": tuple(a["train_start"])}
                                            for a in saved]
     params = sweeps.flight_params(table, start=EVAL_STARTS[0])
-    got = agents.evaluate(policy, SoaringEnv(), params, jax.random.PRNGKey(0),
+    env = sweeps.agent_env(tiny_run)  # the tiny preset's actors remember a frame
+    assert env.observation_space(env.default_params).shape == (2 * NUM_CUES,)
+    got = agents.evaluate(policy, env, params, jax.random.PRNGKey(0),
                           episodes=1)[:, 0]
     study = {r["agent"]: r["R"] for r in read_csv(tiny_run / "results.csv")
              if r["stage"] in ("S0", "S4") and r["eval_start"] == 0}
@@ -36,7 +38,7 @@ def test_load_agents_flies_the_saved_agents_as_the_study_did(tiny_run):
     # a custom updraft changes the flights (the fields reach the env)
     weak = sweeps.flight_params(table, start=EVAL_STARTS[0],
                                 updraft=GaussianUpdraft(w0=2.0))
-    other = agents.evaluate(policy, SoaringEnv(), weak, jax.random.PRNGKey(0),
+    other = agents.evaluate(policy, env, weak, jax.random.PRNGKey(0),
                             episodes=1)[:, 0]
     assert float(np.mean(other)) < float(np.mean(got)) - 50.0
 

@@ -71,16 +71,17 @@ def frame_steps(n_steps: int, stride: int) -> list[int]:
     return steps if steps[-1] == n_steps else [*steps, n_steps]
 
 
-def fly_agent(policy, table, agent: int, starts, key: jax.Array
+def fly_agent(policy, table, agent: int, starts, key: jax.Array, env=None
               ) -> tuple[list[Flight], object]:
     """Fly ``agent`` (an index into ``table``) from ``starts`` (indices into
-    EVAL_STARTS) with its own cues; returns the flights and the updraft."""
+    EVAL_STARTS) with its own cues in ``env`` (stages.fly.flight_env of the run's
+    spec); returns the flights and the updraft."""
     batch = RolloutBatch()
     cues = table[agent].cues
     for s in starts:
         batch.add(agent, eval_params(EVAL_STARTS[s], cues),
                   **flight_labels("animate", cue_label(cues), s, EVAL_STARTS[s]))
-    flown = fly(policy, batch, key, label="animate")
+    flown = fly(policy, batch, key, env=env, label="animate")
     traj = flown["trajectory"]
     info = traj["info"]
     flights = []

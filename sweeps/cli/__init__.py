@@ -3,7 +3,8 @@
   glider-sweep paper [--preset paper|quick|tiny] [--out DIR | --resume RUN_DIR]
   glider-sweep full [--preset full|quick|tiny] [--out DIR | --resume RUN_DIR]
   glider-sweep train --cues tau,V_w [--seeds N] [--steps N] [--train-start X,Y]
-                     [--critic privileged|symmetric] [--out DIR | --resume RUN_DIR]
+                     [--critic privileged|symmetric] [--memory-frames N]
+                     [--out DIR | --resume RUN_DIR]
   glider-sweep evaluate CHECKPOINT_DIR [--starts ...] [--updraft ...] --out CSV
   glider-sweep optimum --out DIR [--restarts N]
   glider-sweep robust RUN_DIR [--conditions all] --out DIR | --resume DIR
@@ -54,6 +55,26 @@ def _count(text: str) -> int:
     return value
 
 
+def _frames(text: str) -> int:
+    """An integer in [0, MAX_MEMORY_FRAMES] (argparse type of --memory-frames)."""
+    from sweeps.spec import MAX_MEMORY_FRAMES
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= MAX_MEMORY_FRAMES:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid; allowed: an integer "
+                                         f"0 to {MAX_MEMORY_FRAMES}")
+    return value
+
+
+def _memory_help(default: str) -> str:
+    return ("past observations (1 s apart) each actor sees beside the present "
+            "one, its own cues only (frame stacking; 0 = the paper's memoryless "
+            f"actor) (default: {default})")
+
+
 def _number(text: str) -> float:
     """A finite number (argparse type; ranges are checked where it is used)."""
     try:
@@ -98,6 +119,12 @@ def _critics() -> tuple[str, ...]:
     from sweeps.spec import CRITICS
 
     return CRITICS
+
+
+def _presets() -> dict:
+    from sweeps.spec import PRESETS
+
+    return PRESETS
 
 
 def _critic_defaults() -> str:
@@ -160,6 +187,8 @@ def _train_parser(sub) -> None:
                        metavar="DEG",
                        help="training starts head within +-this of +x, in degrees "
                             f"(0 to 180) (default: {base.train_heading_spread_deg:g})")
+    train.add_argument("--memory-frames", type=_frames, default=None, metavar="N",
+                       help=_memory_help(f"{base.memory_frames}, the paper preset's"))
     _where(train, "runs/train-CUES-YYYYmmdd-HHMMSS")
 
 
@@ -247,6 +276,10 @@ def build_parser() -> argparse.ArgumentParser:
                             "its own cues) or 'symmetric' (the actor's cues, as in "
                             "the paper) (default: the preset's: "
                             f"{_critic_defaults()})")
+    paper.add_argument("--memory-frames", type=_frames, default=None, metavar="N",
+                       help=_memory_help("the preset's: " + ", ".join(
+                           f"{name} {s.memory_frames}"
+                           for name, s in _presets().items())))
     _where(paper, "runs/paper-PRESET-YYYYmmdd-HHMMSS")
     _train_parser(sub)
     _full_parser(sub)

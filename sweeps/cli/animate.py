@@ -8,7 +8,7 @@ from pathlib import Path
 
 import jax
 
-from sweeps.spec import EVAL_STARTS, cue_label
+from sweeps.spec import EVAL_STARTS, cue_label, flight_env
 from sweeps.storage.rundir import UsageError, read_json
 
 AGENTS = "agents"
@@ -90,7 +90,8 @@ def cmd_animate(args: argparse.Namespace) -> None:
 
     policy, table, spec = load_policies(folder, td3_config)
     flights, updraft = fly_agent(policy, table, agent, starts,
-                                 jax.random.PRNGKey(spec.seed))
+                                 jax.random.PRNGKey(spec.seed),
+                                 env=flight_env(spec))
     a = table[agent]
     title = (f"agent {agent} ({a.group}, cues {cue_label(a.cues)}, seed {a.seed}, "
              f"trained from {a.train_start}) in the paper's updraft")

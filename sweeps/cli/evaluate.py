@@ -10,7 +10,7 @@ import numpy as np
 
 from glider_jax import CUE_NAMES, GaussianUpdraft
 from sweeps.distributed import is_main
-from sweeps.spec import EVAL_STARTS, cue_label, eval_params
+from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
 from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
 from sweeps.stages.train import td3_config
 from sweeps.storage.policies import load_policies
@@ -87,7 +87,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
             p = eval_params(start, live).replace(updraft=updraft)
             batch.add(a, p, **flight_labels("evaluate", cue_label(live, explicit=True),
                                             s, start))
-    flown = fly(policy, batch, jax.random.PRNGKey(spec.seed))
+    flown = fly(policy, batch, jax.random.PRNGKey(spec.seed), env=flight_env(spec))
     write_csv(args.out, rows(batch, flown, table))  # process 0 writes
     if is_main():
         print(f"wrote {len(batch)} rollouts to {args.out}")

@@ -41,6 +41,8 @@ def _spec(args: argparse.Namespace) -> StudySpec:
             raise UsageError(f"--train-heading-spread-deg: {err}") from err
     if args.critic is not None:
         spec = dataclasses.replace(spec, critic=args.critic)
+    if args.memory_frames is not None:
+        spec = dataclasses.replace(spec, memory_frames=args.memory_frames)
     return spec
 
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from sweeps.analysis import robust as analysis
 from sweeps.distributed import is_main, sync
-from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS
+from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, flight_env
 from sweeps.stages import robust
 from sweeps.stages.train import td3_config
 from sweeps.storage.atomic import atomic_write_text
@@ -64,12 +64,13 @@ def cmd_robust(args: argparse.Namespace) -> None:
         run = RunDir.create(args.out, COMMAND, spec)
     if is_main():
         print(f"folder: {run.path}", file=sys.stderr)
-    policy, table, _ = load_policies(_folder(Path(spec["run"])), td3_config)
+    policy, table, run_spec = load_policies(_folder(Path(spec["run"])), td3_config)
     by_name = {c.name: c for c in robust.CONDITIONS}
     for name in spec["conditions"]:
         if not run.done(f"{COMMAND}:{name}"):
             t0 = time.perf_counter()
-            _condition(run, by_name[name], policy, table, spec)
+            _condition(run, by_name[name], (policy, flight_env(run_spec)), table,
+                       spec)
             run.finish(f"{COMMAND}:{name}", time.perf_counter() - t0)
             sync(f"robust {name}")
     if is_main():
@@ -77,11 +78,13 @@ def cmd_robust(args: argparse.Namespace) -> None:
         print(f"done: {run.path / 'report.md'}", file=sys.stderr)
 
 
-def _condition(run: RunDir, condition, policy, table, spec: dict) -> None:
-    """One condition's rows and optimum, in conditions/NAME.csv and .json."""
+def _condition(run: RunDir, condition, flyer, table, spec: dict) -> None:
+    """One condition's rows and optimum, in conditions/NAME.csv and .json;
+    ``flyer`` (policy batch, the env it flies in)."""
+    policy, env = flyer
     key = jax.random.fold_in(jax.random.PRNGKey(spec["seed"]),
                              robust.NAMES.index(condition.name))
-    rows = (robust.fly_agents(policy, condition, table, key)
+    rows = (robust.fly_agents(policy, condition, table, key, env)
             + robust.fly_classical(condition, key))
     if spec.get("optimum_from"):  # the same conditions and seed: the same air
         opt = _optimum_from(Path(spec["optimum_from"]), condition.name)

@@ -19,7 +19,7 @@ from sweeps.study import run_train
 COMMAND = "train"
 #: The options that define a new run (a resumed run keeps its own).
 SPEC_OPTIONS = ("cues", "seeds", "steps", "train_start", "critic",
-                "train_heading_spread_deg", "air", "update_every")
+                "train_heading_spread_deg", "air", "update_every", "memory_frames")
 
 
 def parse_cue_set(text: str) -> tuple[str, ...]:
@@ -73,7 +73,9 @@ def train_spec(args: argparse.Namespace) -> StudySpec:
             s4_seeds=seeds, s4_combos=(parse_cue_set(args.cues),),
             s4_train_starts=(start,), train_heading_spread_deg=spread, critic=critic,
             air=args.air or base.air,
-            update_every=args.update_every or base.update_every)
+            update_every=args.update_every or base.update_every,
+            memory_frames=(base.memory_frames if args.memory_frames is None
+                           else args.memory_frames))
         agents.validate_config(td3_config(spec))  # before anything is written
     except ValueError as err:
         raise UsageError(str(err)) from err

@@ -14,7 +14,7 @@ import numpy as np
 
 import agents
 from agents.evaluate import batched_rollouts
-from glider_jax import CUE_NAMES, SoaringEnv
+from glider_jax import CUE_NAMES, NUM_CUES, SoaringEnv
 from glider_jax.sharding import shard_batch, stack_trees
 from sweeps.distributed import (
     AGENT_AXIS,
@@ -73,7 +73,8 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
         ) -> dict[str, np.ndarray]:
     """Fly a RolloutBatch; returns R (n,) and per-step trajectories (n, T, ...).
 
-    ``policy`` is an agents.Policy (or TrainState) batched over agents. The
+    ``policy`` is an agents.Policy (or TrainState) batched over agents; ``env``
+    the one it flies in (spec.flight_env(spec); None: SoaringEnv, no memory). The
     rollouts fly in blocks of ``block`` through one compiled function, with a
     progress bar; the result is the same as agents.evaluate_batch's.
     """
@@ -147,7 +148,8 @@ def trajectories(flown: dict, select: np.ndarray) -> dict[str, np.ndarray]:
     info = flown["trajectory"]["info"]
     out = {k: info[k][select] for k in TRAJECTORY_KEYS}
     out["valid"] = flown["trajectory"]["valid"][select]
-    out["obs"] = flown["trajectory"]["obs"][select]
+    # the present cues (an actor's memory follows them in its observation)
+    out["obs"] = flown["trajectory"]["obs"][select][..., :NUM_CUES]
     return out
 
 

@@ -23,7 +23,7 @@ import numpy as np
 
 import agents
 from sweeps.distributed import is_main, to_host
-from sweeps.spec import AgentSpec, StudySpec, eval_params
+from sweeps.spec import AgentSpec, StudySpec, eval_params, flight_env
 from sweeps.stages.fly import RolloutBatch, fly
 from sweeps.storage.atomic import atomic_path
 
@@ -58,10 +58,11 @@ class Validator:
         self.batch = validation_batch(spec, table)
         self.n_agents = len(table)
         self.key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 20_000)
+        self.env = flight_env(spec)
 
     def returns(self, policy) -> np.ndarray:
         """Mean R (J/kg) over each agent's validation flights, (n_agents,)."""
-        flown = fly(policy, self.batch, self.key, label="validate")
+        flown = fly(policy, self.batch, self.key, env=self.env, label="validate")
         return flown["R"].reshape(self.n_agents, -1).mean(axis=1)
 
 

@@ -18,7 +18,7 @@ from glider_jax import SoaringEnv
 from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
 from glider_jax.varied_air import VariedAirEnv
 from sweeps.distributed import AGENT_AXIS, agent_mesh, sync, to_host
-from sweeps.spec import AgentSpec, StudySpec, eval_params
+from sweeps.spec import AgentSpec, StudySpec, eval_params, with_memory
 from sweeps.storage import checkpoints
 from sweeps.storage.progress import Progress
 
@@ -45,10 +45,10 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
 
 
 def training_env(spec: StudySpec):
-    """SoaringEnv, or in varied air VariedAirEnv (a new draw each episode)."""
-    if spec.air == "varied":
-        return VariedAirEnv()
-    return SoaringEnv()
+    """SoaringEnv, or in varied air VariedAirEnv (a new draw each episode), with
+    the spec's actor memory (spec.with_memory)."""
+    return with_memory(VariedAirEnv() if spec.air == "varied" else SoaringEnv(),
+                       spec)
 
 
 def train_params(spec: StudySpec, agent: AgentSpec):

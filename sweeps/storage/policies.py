@@ -16,9 +16,8 @@ import orbax.checkpoint as ocp
 
 import agents
 from agents.checkpoint import abstract_state
-from glider_jax import SoaringEnv
 from sweeps.distributed import is_main, sync
-from sweeps.spec import AgentSpec, StudySpec
+from sweeps.spec import AgentSpec, StudySpec, flight_env
 from sweeps.storage.atomic import atomic_write_text, collective_path
 from sweeps.storage.rundir import UsageError, read_json
 
@@ -82,6 +81,12 @@ def read_agents(path: Path) -> list[AgentSpec]:
     return _read_meta(path)[2]
 
 
+def read_spec(path: Path) -> StudySpec:
+    """The StudySpec saved with the policies in ``path`` (checked as
+    load_policies checks it)."""
+    return _read_meta(path)[1]
+
+
 def load_policies(path: Path, config_of: Callable[[StudySpec], agents.TD3Config]
                   ) -> tuple[agents.Policy, list[AgentSpec], StudySpec]:
     """(policy batch, agent table, spec) from a folder written by save_policies.
@@ -93,7 +98,7 @@ def load_policies(path: Path, config_of: Callable[[StudySpec], agents.TD3Config]
     if config.to_dict() != meta["config"]:
         raise UsageError(f"{path} was saved with another TD3 config than its spec "
                          "gives; refusing to load it")
-    env = SoaringEnv()
+    env = flight_env(spec)
     like = agents.policy_of(abstract_state(config, env, env.default_params,
                                            (len(table),)))
     # Whole on this process's first device (each process of a run reads it all).
