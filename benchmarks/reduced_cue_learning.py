@@ -41,6 +41,8 @@ def _args() -> argparse.Namespace:
     p.add_argument("--steps", type=int, default=40_000)
     p.add_argument("--chunk", type=int, default=10_000)
     p.add_argument("--devices", type=int, default=2)
+    p.add_argument("--update-every", type=int, default=1,
+                   help="env steps per critic update (TD3Config.update_every)")
     p.add_argument("--json", help="also write the per-seed results to this file")
     return p.parse_args()
 
@@ -90,7 +92,8 @@ def run_setup(name: str, args, mesh) -> dict:
         env = CueMemory(env, frames=memory[0], last_action=memory[1])
     cfg = agents.TD3Config(total_steps=args.steps, reward_scale=REWARD_SCALE,
                            actor_hidden=(64, 64), critic_hidden=(64, 64),
-                           critic=critic, **STUDY_TD3)
+                           critic=critic, update_every=args.update_every,
+                           **STUDY_TD3)
     train_p = eval_params(S0_TRAIN_START, live).replace(
         start_heading_spread=math.pi).validate()
     init, run_chunk, n_chunks = agents.make_train_chunks(cfg, env, train_p,

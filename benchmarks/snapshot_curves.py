@@ -21,7 +21,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from sweeps.spec import EVAL_STARTS, cue_label, eval_params
+from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
 from sweeps.stages.fly import RolloutBatch, fly
 from sweeps.stages.select import SELECTION
 from sweeps.stages.train import td3_config
@@ -43,7 +43,8 @@ def snapshot_returns(run: Path) -> tuple[np.ndarray, np.ndarray, list]:
         data = np.load(f)
         snap = jax.tree.unflatten(treedef, [data[f"leaf_{j}"]
                                             for j in range(treedef.num_leaves)])
-        flown = fly(snap, batch, jax.random.PRNGKey(spec.seed), label=f.stem)
+        flown = fly(snap, batch, jax.random.PRNGKey(spec.seed), env=flight_env(spec),
+                    label=f.stem)
         means.append(flown["R"].reshape(len(table), -1).mean(axis=1))
         val.append(data["validation_R"])
     return np.stack(means), np.stack(val), table

@@ -14,6 +14,7 @@ from glider_jax.env import (
 )
 from glider_jax.env_params import EnvParams, make_env_params
 from glider_jax.flight import fly
+from glider_jax.memory import CueMemory
 from glider_jax.state import FlightState
 from glider_jax.trim import trim_glide
 from glider_jax.updraft import GaussianUpdraft, StillAir, UniformWind
@@ -25,6 +26,7 @@ __all__ = [
     "NUM_CUES",
     "Airframe",
     "Box",
+    "CueMemory",
     "EnvParams",
     "EnvState",
     "FlightState",

@@ -168,8 +168,8 @@ class StudySpec:
     #: (glider_jax.memory.CueMemory, frame stacking of its own cues; beyond the
     #: paper, whose actor sees the present only: 0). With tau alone a memoryless
     #: actor cannot tell the near side of the core from the far one
-    #: (agents/README.md, Memory).
-    memory_frames: int = 1
+    #: (agents/README.md, Memory); with two past frames it also sees V_w's trend.
+    memory_frames: int = 2
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
@@ -268,12 +268,13 @@ FULL_STEPS = 30_000
 #: paper's 2 s update interval (update_every 2: the cost of a step's updates
 #: halves; tau + V_w's 8 seeds score as high, agents/README.md) and a buffer
 #: that holds every transition. Keyed by --preset; saved as "full", "full-quick"
-#: and "full-tiny".
+#: and "full-tiny". Its actors have no memory (memory_frames 0): docs/full-run
+#: was trained before StudySpec.memory_frames, and this keeps it reproducible.
 FULL_PRESETS: dict[str, StudySpec] = {
     "full": StudySpec("full", total_steps=FULL_STEPS, chunk_steps=5_000,
                       s0_seeds=0, s4_seeds=3, s4_combos=full_cue_sets(),
                       train_heading_spread_deg=180.0, update_every=2,
-                      buffer_size=FULL_STEPS, group="B1"),
+                      buffer_size=FULL_STEPS, group="B1", memory_frames=0),
     # Every output at a small budget: 91 sets x 1 start x 2 seeds (intervals
     # need two agents a set), 10k steps.
     "quick": StudySpec("full-quick", total_steps=10_000, chunk_steps=5_000,
@@ -281,14 +282,16 @@ FULL_PRESETS: dict[str, StudySpec] = {
                        s4_train_starts=(S0_TRAIN_START,), log_interval=500,
                        optimum_restarts=8, optimum_iterations=40,
                        optimum_fine_iterations=10, train_heading_spread_deg=180.0,
-                       update_every=2, buffer_size=10_000, group="B1"),
+                       update_every=2, buffer_size=10_000, group="B1",
+                       memory_frames=0),
     # For the end-to-end test: every set, tiny nets, two chunks.
     "tiny": StudySpec("full-tiny", total_steps=400, chunk_steps=200, s0_seeds=0,
                       s4_seeds=2, hidden=(16, 16), log_interval=100,
                       s4_combos=full_cue_sets(), s4_train_starts=(S0_TRAIN_START,),
                       eval_starts=(0, 4), optimum_restarts=1, optimum_iterations=2,
                       optimum_fine_iterations=1, train_heading_spread_deg=180.0,
-                      update_every=2, buffer_size=400, group="B1"),
+                      update_every=2, buffer_size=400, group="B1",
+                      memory_frames=0),
 }
 
 

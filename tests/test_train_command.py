@@ -27,8 +27,11 @@ def test_load_agents_flies_the_saved_agents_as_the_study_did(tiny_run):
                                             "train_start": tuple(a["train_start"])}
                                            for a in saved]
     params = sweeps.flight_params(table, start=EVAL_STARTS[0])
-    env = sweeps.agent_env(tiny_run)  # the tiny preset's actors remember a frame
-    assert env.observation_space(env.default_params).shape == (2 * NUM_CUES,)
+    env = sweeps.agent_env(tiny_run)  # the tiny preset's actors remember frames
+    frames = sweeps.saved.read_spec(tiny_run / "agents").memory_frames
+    assert frames > 0
+    assert env.observation_space(env.default_params).shape == ((1 + frames)
+                                                               * NUM_CUES,)
     got = agents.evaluate(policy, env, params, jax.random.PRNGKey(0),
                           episodes=1)[:, 0]
     study = {r["agent"]: r["R"] for r in read_csv(tiny_run / "results.csv")
