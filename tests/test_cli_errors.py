@@ -127,6 +127,12 @@ CASES = {
                               "--out", "T/new"],
                              ["log_interval", "multiple of policy_delay x "
                               "update_every = 14"]),
+    "train-memory-frames-99": (["train", "--cues", "tau", "--memory-frames", "99",
+                                "--out", "T/new"],
+                               ["--memory-frames", "'99'", "integer 0 to 16"]),
+    "paper-memory-frames-minus": (["paper", "--memory-frames", "-1", "--out",
+                                   "T/new"],
+                                  ["--memory-frames", "'-1'", "integer 0 to 16"]),
     "paper-critic": (["paper", "--critic", "half", "--out", "T/new"],
                      ["--critic", "'half'", "'symmetric'"]),
     "out-and-resume": (["paper", "--out", "T/new", "--resume", "T/run"],

@@ -129,3 +129,23 @@ def test_equal_wrappers_hash_alike():
     assert hash(CueMemory(INNER, 1)) == hash(CueMemory(SoaringEnv(), 1))
     assert CueMemory(INNER, 1) != CueMemory(INNER, 2)
     assert CueMemory(INNER, 1, True) != CueMemory(INNER, 1, False)
+
+
+def test_study_spec_memory_field():
+    """StudySpec.memory_frames: range-checked with the field named; a spec saved
+    before the field reads as memoryless (0), so older runs still load; the
+    flight env of a spec has the spec's memory."""
+    from sweeps.spec import PRESETS, StudySpec, flight_env
+
+    spec = PRESETS["tiny"]
+    with pytest.raises(ValueError, match="memory_frames = 17 is out of range"):
+        StudySpec(**{**spec.__dict__, "memory_frames": 17})
+    old = spec.to_dict()
+    del old["memory_frames"]
+    assert StudySpec.from_dict(old).memory_frames == 0
+    assert flight_env(StudySpec.from_dict(old)) == SoaringEnv()
+    env = flight_env(spec)
+    assert env == CueMemory(SoaringEnv(), frames=spec.memory_frames,
+                            last_action=False)
+    assert env.observation_space(env.default_params).shape == (
+        (1 + spec.memory_frames) * NUM_CUES,)

@@ -15,6 +15,7 @@ import sweeps
 from glider_jax import NUM_CUES, GaussianUpdraft
 from sweeps.cli import main
 from sweeps.spec import EVAL_STARTS
+from sweeps.storage.policies import read_spec
 from sweeps.storage.results import read_csv
 
 
@@ -28,7 +29,7 @@ def test_load_agents_flies_the_saved_agents_as_the_study_did(tiny_run):
                                            for a in saved]
     params = sweeps.flight_params(table, start=EVAL_STARTS[0])
     env = sweeps.agent_env(tiny_run)  # the tiny preset's actors remember frames
-    frames = sweeps.saved.read_spec(tiny_run / "agents").memory_frames
+    frames = read_spec(tiny_run / "agents").memory_frames
     assert frames > 0
     assert env.observation_space(env.default_params).shape == ((1 + frames)
                                                                * NUM_CUES,)

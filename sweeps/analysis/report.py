@@ -252,12 +252,13 @@ def _protocol(spec: dict) -> str:
               "paper")
     frames = spec.get("memory_frames", 0)  # runs saved before the field: none
     memory = ("Each actor sees its own cues now only, as in the paper" if frames == 0
-              else f"Each actor sees its own cues now and {frames} agent step(s) "
-              "before (frame stacking, glider_jax.memory.CueMemory; beyond the "
+              else f"Each actor sees its own cues now and at the {frames} agent "
+              "step(s) before (frame stacking, glider_jax.memory.CueMemory; beyond the "
               "paper, whose actor sees the present only: `--memory-frames 0`)")
     return (f"{critic}. {memory}. {spec['total_steps']} steps per agent; training "
-            f"episodes start {heading}; each agent keeps its chunk snapshot with the highest R on "
-            "validation flights from its training start, and S0 keeps its seed with "
+            f"episodes start {heading}; each agent keeps its chunk snapshot with the "
+            "highest R on validation flights from its training start, and S0 keeps "
+            "its seed with "
             "the highest validation R (sweeps/stages/select.py). Evaluation flights "
             "start along +x from the eight starts.")
 
