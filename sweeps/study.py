@@ -177,7 +177,7 @@ def _animation(run: RunDir, spec: StudySpec) -> None:
     out = run.path / figures.FIGURES / ANIMATION
     if out.is_file():  # written by an attempt killed after it
         return
-    policy, table, spec = load_policies(run.path / AGENTS, td3_config)
+    policy, table, _ = load_policies(run.path / AGENTS, td3_config)
     best = json.loads((run.path / "results.json").read_text())["best_s0_agent"]
     starts = [s for s in ANIMATION_STARTS if s in spec.eval_starts]
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 20_000)

@@ -101,10 +101,14 @@ def _preset_help() -> str:
             " the run's own preset)")
 
 
-def _spread_defaults() -> str:
+def _preset_defaults(field: str) -> str:
+    """'paper X, quick Y, tiny Z': each preset's value of StudySpec ``field``."""
     from sweeps.spec import PRESETS
 
-    return ", ".join(f"{name} {s.train_heading_spread_deg:g}"
+    def shown(value) -> str:
+        return format(value, "g") if isinstance(value, (int, float)) else str(value)
+
+    return ", ".join(f"{name} {shown(getattr(s, field))}"
                      for name, s in PRESETS.items())
 
 
@@ -120,17 +124,6 @@ def _critics() -> tuple[str, ...]:
 
     return CRITICS
 
-
-def _presets() -> dict:
-    from sweeps.spec import PRESETS
-
-    return PRESETS
-
-
-def _critic_defaults() -> str:
-    from sweeps.spec import PRESETS
-
-    return ", ".join(f"{name} {s.critic}" for name, s in PRESETS.items())
 
 
 def _where(parser: argparse.ArgumentParser, default_out: str) -> None:
@@ -269,17 +262,17 @@ def build_parser() -> argparse.ArgumentParser:
                        metavar="DEG",
                        help="training starts head within +-this of +x, in degrees "
                             "(0 to 180; 0 = the paper's fixed heading) (default: "
-                            f"the preset's: {_spread_defaults()})")
+                            "the preset's: "
+                            f"{_preset_defaults('train_heading_spread_deg')})")
     paper.add_argument("--critic", default=None, choices=_critics(),
                        help="what the critics see in training: 'privileged' (all "
                             "12 cues and the altitude; the actor still sees only "
                             "its own cues) or 'symmetric' (the actor's cues, as in "
                             "the paper) (default: the preset's: "
-                            f"{_critic_defaults()})")
+                            f"{_preset_defaults('critic')})")
     paper.add_argument("--memory-frames", type=_frames, default=None, metavar="N",
-                       help=_memory_help("the preset's: " + ", ".join(
-                           f"{name} {s.memory_frames}"
-                           for name, s in _presets().items())))
+                       help=_memory_help("the preset's: "
+                                         + _preset_defaults("memory_frames")))
     _where(paper, "runs/paper-PRESET-YYYYmmdd-HHMMSS")
     _train_parser(sub)
     _full_parser(sub)

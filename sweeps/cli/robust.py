@@ -65,12 +65,12 @@ def cmd_robust(args: argparse.Namespace) -> None:
     if is_main():
         print(f"folder: {run.path}", file=sys.stderr)
     policy, table, run_spec = load_policies(_folder(Path(spec["run"])), td3_config)
+    env = flight_env(run_spec)
     by_name = {c.name: c for c in robust.CONDITIONS}
     for name in spec["conditions"]:
         if not run.done(f"{COMMAND}:{name}"):
             t0 = time.perf_counter()
-            _condition(run, by_name[name], (policy, flight_env(run_spec)), table,
-                       spec)
+            _condition(run, by_name[name], policy, env, table, spec)
             run.finish(f"{COMMAND}:{name}", time.perf_counter() - t0)
             sync(f"robust {name}")
     if is_main():
@@ -78,10 +78,9 @@ def cmd_robust(args: argparse.Namespace) -> None:
         print(f"done: {run.path / 'report.md'}", file=sys.stderr)
 
 
-def _condition(run: RunDir, condition, flyer, table, spec: dict) -> None:
-    """One condition's rows and optimum, in conditions/NAME.csv and .json;
-    ``flyer`` (policy batch, the env it flies in)."""
-    policy, env = flyer
+def _condition(run: RunDir, condition, policy, env, table, spec: dict) -> None:
+    """One condition's rows and optimum, in conditions/NAME.csv and .json; the
+    policies fly in ``env`` (sweeps.spec.flight_env of their run's spec)."""
     key = jax.random.fold_in(jax.random.PRNGKey(spec["seed"]),
                              robust.NAMES.index(condition.name))
     rows = (robust.fly_agents(policy, condition, table, key, env)

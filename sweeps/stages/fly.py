@@ -74,7 +74,7 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
     """Fly a RolloutBatch; returns R (n,) and per-step trajectories (n, T, ...).
 
     ``policy`` is an agents.Policy (or TrainState) batched over agents; ``env``
-    the one it flies in (spec.flight_env(spec); None: SoaringEnv, no memory). The
+    the one it flies in (sweeps.spec.flight_env(spec); None: SoaringEnv, no memory). The
     rollouts fly in blocks of ``block`` through one compiled function, with a
     progress bar; the result is the same as agents.evaluate_batch's.
     """
