@@ -42,6 +42,8 @@ GROUPS: tuple[str, ...] = ("S4", "B1")
 CRITICS: tuple[str, ...] = ("privileged", "symmetric")
 #: Most past frames an actor may remember (glider_jax.memory.MAX_FRAMES).
 MAX_MEMORY_FRAMES = MAX_FRAMES
+#: Most validation flights per agent (StudySpec.validation_headings).
+MAX_VALIDATION_HEADINGS = 64
 #: The training airs a study may use (StudySpec.air).
 AIRS: tuple[str, ...] = ("paper", "varied")
 #: S5's air conditions (sweeps.stages.robust.CONDITIONS, in this order); named
@@ -170,6 +172,11 @@ class StudySpec:
     #: actor cannot tell the near side of the core from the far one
     #: (agents/README.md, Memory); with two past frames it also sees V_w's trend.
     memory_frames: int = 2
+    #: Validation flights per agent when the training heading is drawn: headings
+    #: spread evenly over the drawn range (sweeps.stages.select). With 16 the
+    #: snapshots' validation R follows their eight-start R more closely than with
+    #: 8 (docs/study.md, Snapshot and seed selection).
+    validation_headings: int = 16
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
@@ -188,6 +195,9 @@ class StudySpec:
         if not 0 <= self.memory_frames <= MAX_MEMORY_FRAMES:
             raise ValueError(f"memory_frames = {self.memory_frames!r} is out of "
                              f"range; allowed: 0 to {MAX_MEMORY_FRAMES}")
+        if not 1 <= self.validation_headings <= MAX_VALIDATION_HEADINGS:
+            raise ValueError(f"validation_headings = {self.validation_headings!r} is"
+                             f" out of range; allowed: 1 to {MAX_VALIDATION_HEADINGS}")
         if self.update_every < 1 or self.buffer_size < 1:
             raise ValueError(f"update_every = {self.update_every!r}, buffer_size = "
                              f"{self.buffer_size!r}; allowed: integers >= 1")
@@ -238,10 +248,13 @@ def flight_env(spec: StudySpec):
 
 
 PRESETS: dict[str, StudySpec] = {
-    # The paper's scale: 3 S0 seeds + 9 combos x 3 starts x 3 seeds = 84 agents.
-    # Training starts head anywhere on the circle (beyond the paper: its S0 start
-    # heads along +x; --train-heading-spread-deg 0 restores that), see README.
-    "paper": StudySpec("paper", total_steps=35_000, chunk_steps=5_000, s0_seeds=3,
+    # The paper's scale, 9 combos x 3 starts x 3 seeds, and 7 S0 seeds (the
+    # paper's 3 kept an all-cue agent above 6,400 J/kg for 79 % of the seed
+    # triples measured, 7 for 99 %: docs/study.md), 88 agents, an even split
+    # over 2, 4 or 8 devices. Training starts head anywhere on the circle (beyond
+    # the paper: its S0 start heads along +x; --train-heading-spread-deg 0
+    # restores that), see README.
+    "paper": StudySpec("paper", total_steps=35_000, chunk_steps=5_000, s0_seeds=7,
                        s4_seeds=3, train_heading_spread_deg=180.0),
     # A preview in under 10 minutes: 3 all-cue agents and the paper's top three
     # S4 cue sets (3 seeds each, one training start), trained long enough to soar
@@ -268,13 +281,15 @@ FULL_STEPS = 30_000
 #: paper's 2 s update interval (update_every 2: the cost of a step's updates
 #: halves; tau + V_w's 8 seeds score as high, agents/README.md) and a buffer
 #: that holds every transition. Keyed by --preset; saved as "full", "full-quick"
-#: and "full-tiny". Its actors have no memory (memory_frames 0): docs/full-run
-#: was trained before StudySpec.memory_frames, and this keeps it reproducible.
+#: and "full-tiny". Its actors have no memory (memory_frames 0) and validate
+#: along 8 headings: docs/full-run was trained before StudySpec.memory_frames and
+#: validation_headings, and this keeps it reproducible.
 FULL_PRESETS: dict[str, StudySpec] = {
     "full": StudySpec("full", total_steps=FULL_STEPS, chunk_steps=5_000,
                       s0_seeds=0, s4_seeds=3, s4_combos=full_cue_sets(),
                       train_heading_spread_deg=180.0, update_every=2,
-                      buffer_size=FULL_STEPS, group="B1", memory_frames=0),
+                      buffer_size=FULL_STEPS, group="B1", memory_frames=0,
+                      validation_headings=8),
     # Every output at a small budget: 91 sets x 1 start x 2 seeds (intervals
     # need two agents a set), 10k steps.
     "quick": StudySpec("full-quick", total_steps=10_000, chunk_steps=5_000,
@@ -283,7 +298,7 @@ FULL_PRESETS: dict[str, StudySpec] = {
                        optimum_restarts=8, optimum_iterations=40,
                        optimum_fine_iterations=10, train_heading_spread_deg=180.0,
                        update_every=2, buffer_size=10_000, group="B1",
-                       memory_frames=0),
+                       memory_frames=0, validation_headings=8),
     # For the end-to-end test: every set, tiny nets, two chunks.
     "tiny": StudySpec("full-tiny", total_steps=400, chunk_steps=200, s0_seeds=0,
                       s4_seeds=2, hidden=(16, 16), log_interval=100,
@@ -291,7 +306,7 @@ FULL_PRESETS: dict[str, StudySpec] = {
                       eval_starts=(0, 4), optimum_restarts=1, optimum_iterations=2,
                       optimum_fine_iterations=1, train_heading_spread_deg=180.0,
                       update_every=2, buffer_size=400, group="B1",
-                      memory_frames=0),
+                      memory_frames=0, validation_headings=8),
 }
 
 
@@ -300,7 +315,8 @@ FULL_PRESETS: dict[str, StudySpec] = {
 _OPTIONAL_FIELDS: dict[str, object] = {"eval_starts": list(range(len(EVAL_STARTS))),
                                        "critic": "symmetric", "air": "paper",
                                        "update_every": 1, "buffer_size": 100_000,
-                                       "group": "S4", "memory_frames": 0}
+                                       "group": "S4", "memory_frames": 0,
+                                       "validation_headings": 8}
 LEGACY_DEFAULTS = _OPTIONAL_FIELDS
 
 

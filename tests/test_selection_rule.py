@@ -156,13 +156,13 @@ def _angle_gap(a: float, b: float) -> float:
 def test_validation_flights_are_never_evaluation_flights(name):
     """Each preset's validation flights (from sweeps.stages.select's own batch) vs
     its evaluation flights (sweeps.stages.mask's): none shares distance and
-    relative heading; the closest is 22.5 deg away."""
+    relative heading; the closest is half a validation spacing away."""
     spec = PRESETS[name]
     assert spec.train_heading_spread_deg > 0.0
     table = spec.agents()
     val = selection.validation_batch(spec, table).params
     ev = own_cue_flights(table, range(len(table)), "S0", spec.eval_starts).params
-    assert len(val) == len(table) * selection.VALIDATION_HEADINGS
+    assert len(val) == len(table) * spec.validation_headings
     eval_poses = {_relative_pose(float(p.start_x), float(p.start_y),
                                  float(p.start_heading)) for p in ev}
     assert {round(d, 6) for d, _ in eval_poses} == {round(50 * math.sqrt(2), 6)}
@@ -174,9 +174,37 @@ def test_validation_flights_are_never_evaluation_flights(name):
             if abs(d - d_e) < 1e-6:
                 gaps.append(_angle_gap(rel, rel_e))
     # Evaluation flights sit at multiples of 45 deg; validation headings at odd
-    # multiples of 22.5 deg (spread 180 deg, 8 headings): 22.5 deg apart.
-    assert gaps and min(gaps) == pytest.approx(22.5, abs=1e-6)
+    # multiples of half their spacing (spread 180 deg: 360 / n / 2, 11.25 deg
+    # for 16 headings), which no multiple of 45 deg is for n = 8 or 16.
+    half_spacing = 180.0 / spec.validation_headings
+    assert spec.validation_headings in (8, 16)
+    assert gaps and min(gaps) == pytest.approx(half_spacing, abs=1e-6)
     # The evaluation flights head along +x from the eight starts.
     assert all(float(p.start_heading) == 0.0 for p in ev)
     assert {(float(p.start_x), float(p.start_y)) for p in ev} == {
         EVAL_STARTS[s] for s in spec.eval_starts}
+
+
+def test_validation_headings_field():
+    """StudySpec.validation_headings: range-checked with the field named; a spec
+    saved before the field validates along the 8 headings its run used, and the
+    validation batch holds that many flights per agent, evenly spread."""
+    from sweeps.spec import StudySpec
+
+    spec = PRESETS["tiny"]
+    for bad in (0, 65):
+        with pytest.raises(ValueError,
+                           match=f"validation_headings = {bad} is out of range"):
+            StudySpec(**{**spec.__dict__, "validation_headings": bad})
+    old = spec.to_dict()
+    del old["validation_headings"]
+    legacy = StudySpec.from_dict(old)
+    assert legacy.validation_headings == 8
+    for s in (spec, legacy):
+        table = s.agents()
+        batch = selection.validation_batch(s, table).params
+        assert len(batch) == len(table) * s.validation_headings
+        headings = np.degrees(selection.validation_headings(
+            s.train_heading_spread_deg, s.validation_headings))
+        np.testing.assert_allclose(np.diff(headings), 360.0 / s.validation_headings)
+        assert headings.mean() == pytest.approx(0.0, abs=1e-9)

@@ -180,7 +180,8 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
         got = [float(agents.evaluate(
             one, env, eval_params(agent.train_start, agent.cues).replace(
                 start_heading=float(h)), jax.random.PRNGKey(2), episodes=1)[0])
-            for h in validation_headings(spec.train_heading_spread_deg)]
+            for h in validation_headings(spec.train_heading_spread_deg,
+                                         spec.validation_headings)]
         # one flight at a time against the study's sharded blocks: float
         # rounding apart (1e-4 of R, as test_csv_returns_equal_agents_evaluate
         # allows 1e-3); snapshots differ by far more

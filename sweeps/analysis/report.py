@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from sweeps.analysis import paper_numbers as paper
-from sweeps.spec import EVAL_STARTS, eval_start_index
+from sweeps.spec import EVAL_STARTS, LEGACY_DEFAULTS, PRESETS, eval_start_index
 from sweeps.stages.optimum import CSV_NAME
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.results import read_csv
@@ -257,10 +257,18 @@ def _protocol(spec: dict) -> str:
               "paper, whose actor sees the present only: `--memory-frames 0`)")
     return (f"{critic}. {memory}. {spec['total_steps']} steps per agent; training "
             f"episodes start {heading}; each agent keeps its chunk snapshot with the "
-            "highest R on validation flights from its training start, and S0 keeps "
-            "its seed with "
-            "the highest validation R (sweeps/stages/select.py). Evaluation flights "
-            "start along +x from the eight starts.")
+            f"highest R on validation flights from its training start{_along(spec)}, "
+            f"and S0 keeps the one of its {spec['s0_seeds']} seeds with the highest "
+            "validation R (sweeps/stages/select.py). Evaluation flights start along "
+            "+x from the eight starts.")
+
+
+def _along(spec: dict) -> str:
+    """' along N headings ...' when training draws the heading, else ''."""
+    if spec.get("train_heading_spread_deg", 0.0) == 0.0:
+        return ""
+    n = spec.get("validation_headings", LEGACY_DEFAULTS["validation_headings"])
+    return f" along {n} headings spread evenly over the drawn range"
 
 
 def _preview(spec: dict) -> list[str]:
@@ -272,7 +280,8 @@ def _preview(spec: dict) -> list[str]:
     return [f"**A preview, not the study:** {n} agents ({spec['s0_seeds']} all-cue, "
             f"{len(spec['s4_combos'])} retrained cue sets from "
             f"{len(spec['s4_train_starts'])} training start(s)) of the paper "
-            "preset's 84; its rankings rest on few agents. The study: "
+            f"preset's {len(PRESETS['paper'].agents())}; its rankings rest on few "
+            "agents. The study: "
             "`glider-sweep paper --preset paper`.", ""]
 
 

@@ -2,16 +2,16 @@
 
 After every training chunk each agent flies its validation flights: its training
 start and cues, along the fixed start heading, or, when training draws the heading
-(``train_heading_spread_deg`` > 0), along eight headings spread evenly over the
-drawn range and offset from +x by half a spacing, so that none of them is a
-rotation of an evaluation start (those are +x plus multiples of 45 deg; see
-tests/test_start_heading.py). The policies and their mean validation R (J/kg) are
-saved as ``selection/chunk_NNNN.npz`` before that chunk's checkpoint, so a resumed
-run has every snapshot. The kept policy of an agent is its snapshot with the
-highest validation R: the paper's "the one that maximizes ... R is selected"
-(section 2.3.4), applied to the chunks of a seed as well as to the seeds (a
-choice, docs/study.md, Snapshot and seed selection; the evaluation starts are
-never used to choose).
+(``train_heading_spread_deg`` > 0), along ``StudySpec.validation_headings`` headings
+(16 by default) spread evenly over the drawn range and offset from +x by half a
+spacing, so that none of them is a rotation of an evaluation start (those are +x
+plus multiples of 45 deg; see tests/test_selection_rule.py). The policies and their
+mean validation R (J/kg) are saved as ``selection/chunk_NNNN.npz`` before that
+chunk's checkpoint, so a resumed run has every snapshot. The kept policy of an agent
+is its snapshot with the highest validation R: the paper's "the one that maximizes
+... R is selected" (section 2.3.4), applied to the chunks of a seed as well as to
+the seeds (a choice, docs/study.md, Snapshot and seed selection; the evaluation
+starts are never used to choose).
 """
 
 from __future__ import annotations
@@ -28,23 +28,23 @@ from sweeps.stages.fly import RolloutBatch, fly
 from sweeps.storage.atomic import atomic_path
 
 SELECTION = "selection"
-#: Validation headings per agent when the training heading is drawn.
-VALIDATION_HEADINGS = 8
 
 
-def validation_headings(spread_deg: float) -> np.ndarray:
-    """Headings (rad) of the validation flights: [0] for a fixed start heading."""
+def validation_headings(spread_deg: float, n: int) -> np.ndarray:
+    """Headings (rad) of the validation flights: ``n`` spread evenly over
+    +-``spread_deg`` (degrees), or [0] for a fixed start heading."""
     if spread_deg == 0.0:
         return np.zeros(1)
-    step = 2.0 * spread_deg / VALIDATION_HEADINGS
-    return np.radians(-spread_deg + step * (np.arange(VALIDATION_HEADINGS) + 0.5))
+    step = 2.0 * spread_deg / n
+    return np.radians(-spread_deg + step * (np.arange(n) + 0.5))
 
 
 def validation_batch(spec: StudySpec, table: list[AgentSpec]) -> RolloutBatch:
     """Every agent's validation flights, agent-major."""
     batch = RolloutBatch()
     for i, agent in enumerate(table):
-        for heading in validation_headings(spec.train_heading_spread_deg):
+        for heading in validation_headings(spec.train_heading_spread_deg,
+                                           spec.validation_headings):
             params = eval_params(agent.train_start, agent.cues).replace(
                 start_heading=float(heading))
             batch.add(i, params)
