@@ -182,11 +182,13 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
                 start_heading=float(h)), jax.random.PRNGKey(2), episodes=1)[0])
             for h in validation_headings(spec.train_heading_spread_deg,
                                          spec.validation_headings)]
-        # one flight at a time against the study's sharded blocks: float
-        # rounding apart (1e-4 of R, as test_csv_returns_equal_agents_evaluate
-        # allows 1e-3); snapshots differ by far more
+        # one flight at a time against the study's sharded blocks: float32
+        # rounding apart. R is a difference of specific energies of order 1e4
+        # J/kg, so the rounding scales with those, not with R: 0.026 J/kg was
+        # measured at R = -203 (1e-5 of 1e4 J/kg is 0.1); snapshots differ by
+        # far more
         assert np.mean(got) == pytest.approx(chosen["validation_R"][a], rel=1e-4,
-                                             abs=0.02)
+                                             abs=0.1)
 
 
 def test_rollouts_compile_once_across_stages(tiny_run):
