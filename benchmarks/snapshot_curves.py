@@ -38,13 +38,13 @@ def snapshot_returns(run: Path) -> tuple[np.ndarray, np.ndarray, list]:
     for a, agent in enumerate(table):
         for start in EVAL_STARTS:
             batch.add(a, eval_params(start, agent.cues))
+    env = flight_env(spec)
     means, val = [], []
     for f in files:
         data = np.load(f)
         snap = jax.tree.unflatten(treedef, [data[f"leaf_{j}"]
                                             for j in range(treedef.num_leaves)])
-        flown = fly(snap, batch, jax.random.PRNGKey(spec.seed), env=flight_env(spec),
-                    label=f.stem)
+        flown = fly(snap, batch, jax.random.PRNGKey(spec.seed), env=env, label=f.stem)
         means.append(flown["R"].reshape(len(table), -1).mean(axis=1))
         val.append(data["validation_R"])
     return np.stack(means), np.stack(val), table

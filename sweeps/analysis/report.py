@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from sweeps.analysis import paper_numbers as paper
-from sweeps.spec import EVAL_STARTS, LEGACY_DEFAULTS, PRESETS, eval_start_index
+from sweeps.spec import EVAL_STARTS, PRESETS, StudySpec, eval_start_index
 from sweeps.stages.optimum import CSV_NAME
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.results import read_csv
@@ -237,9 +237,11 @@ def _s4_fraction(summary: dict, optimum: np.ndarray) -> dict[str, float]:
     return {k: float(np.mean(v)) for k, v in by.items()}
 
 
-def _protocol(spec: dict) -> str:
-    """One paragraph: how the agents were trained and chosen."""
-    spread = spec.get("train_heading_spread_deg", 0.0)
+def _protocol(saved: dict) -> str:
+    """One paragraph: how the agents were trained and chosen (``saved``: the
+    manifest's spec; fields it lacks read as the runs that lacked them used)."""
+    spec = StudySpec.from_dict(saved)
+    spread = spec.train_heading_spread_deg
     heading = ("with the heading along +x, as in the paper" if spread == 0.0 else
                f"with a heading drawn uniformly within +-{spread:g} deg of +x "
                "(beyond the paper, whose starts head along +x)")
@@ -247,28 +249,22 @@ def _protocol(spec: dict) -> str:
               "cues and the altitude while each actor, the policy that flies, sees "
               "only its own cues (an asymmetric actor-critic, beyond the paper; "
               "`--critic symmetric` trains the paper's)"
-              if spec.get("critic", "symmetric") == "privileged" else
+              if spec.critic == "privileged" else
               "TD3 with symmetric critics (they see the actor's cues), as in the "
               "paper")
-    frames = spec.get("memory_frames", 0)  # runs saved before the field: none
+    frames = spec.memory_frames
     memory = ("Each actor sees its own cues now only, as in the paper" if frames == 0
               else f"Each actor sees its own cues now and at the {frames} agent "
               "step(s) before (frame stacking, glider_jax.memory.CueMemory; beyond the "
               "paper, whose actor sees the present only: `--memory-frames 0`)")
-    return (f"{critic}. {memory}. {spec['total_steps']} steps per agent; training "
+    along = ("" if spread == 0.0 else f" along {spec.validation_headings} headings "
+             "spread evenly over the drawn range")
+    return (f"{critic}. {memory}. {spec.total_steps} steps per agent; training "
             f"episodes start {heading}; each agent keeps its chunk snapshot with the "
-            f"highest R on validation flights from its training start{_along(spec)}, "
-            f"and S0 keeps the one of its {spec['s0_seeds']} seeds with the highest "
+            f"highest R on validation flights from its training start{along}, "
+            f"and S0 keeps the one of its {spec.s0_seeds} seeds with the highest "
             "validation R (sweeps/stages/select.py). Evaluation flights start along "
             "+x from the eight starts.")
-
-
-def _along(spec: dict) -> str:
-    """' along N headings ...' when training draws the heading, else ''."""
-    if spec.get("train_heading_spread_deg", 0.0) == 0.0:
-        return ""
-    n = spec.get("validation_headings", LEGACY_DEFAULTS["validation_headings"])
-    return f" along {n} headings spread evenly over the drawn range"
 
 
 def _preview(spec: dict) -> list[str]:
