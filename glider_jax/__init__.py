@@ -4,6 +4,7 @@ glider to soar autonomously"). Pure functions: jit, vmap and grad apply througho
 """
 
 from glider_jax.airframe import Airframe
+from glider_jax.allen import AllenUpdraft
 from glider_jax.cues import CUE_NAMES, CUE_UNITS, NUM_CUES
 from glider_jax.env import (
     CRITIC_EXTRAS,
@@ -16,7 +17,9 @@ from glider_jax.env_params import EnvParams, make_env_params
 from glider_jax.flight import fly
 from glider_jax.memory import CueMemory
 from glider_jax.state import FlightState
+from glider_jax.thermals import GedeonUpdraft, ThermalField, WithWind
 from glider_jax.trim import trim_glide
+from glider_jax.turbulence import VonKarmanTurbulence, von_karman_turbulence
 from glider_jax.updraft import GaussianUpdraft, StillAir, UniformWind
 
 __all__ = [
@@ -25,17 +28,23 @@ __all__ = [
     "CUE_UNITS",
     "NUM_CUES",
     "Airframe",
+    "AllenUpdraft",
     "Box",
     "CueMemory",
     "EnvParams",
     "EnvState",
     "FlightState",
     "GaussianUpdraft",
+    "GedeonUpdraft",
     "SoaringEnv",
     "StillAir",
+    "ThermalField",
     "UniformWind",
+    "VonKarmanTurbulence",
+    "WithWind",
     "cue_mask_from_names",
     "fly",
     "make_env_params",
     "trim_glide",
+    "von_karman_turbulence",
 ]

@@ -29,13 +29,16 @@ def gedeon_profile(r_over_radius: jax.Array) -> jax.Array:
     """Gedeon (1973): exp(-s^2) (1 - s^2), s = r / R: 1 at the centre, zero at
     r = R, minimum -exp(-2) (about -0.135) at r = sqrt(2) R, zero net flux."""
     s2 = r_over_radius * r_over_radius
-    return jnp.exp(-s2) * (1.0 - s2)
+    exp = np.exp if isinstance(s2, np.ndarray) else jnp.exp  # NumPy: no XLA
+    return exp(-s2) * (1.0 - s2)
 
 
 def _max_abs_slope(profile, s_max: float = 4.0, n: int = 4001) -> float:
-    """max |d profile / ds| on [0, s_max], from a fine grid (a constant)."""
+    """max |d profile / ds| on [0, s_max], from a fine grid (a constant; the
+    profile computes in NumPy here, so that importing glider_jax starts no XLA
+    backend)."""
     s = np.linspace(0.0, s_max, n)
-    values = np.asarray(profile(jnp.asarray(s)))
+    values = np.asarray(profile(s))
     return float(np.max(np.abs(np.diff(values) / np.diff(s))) * 1.01)
 
 

@@ -8,9 +8,10 @@ episode flies the same drawn air; its step auto-resets into a new draw. The draw
 the others 100-200 m from it in random directions, strengths and radii uniform in
 their ranges, Gedeon's sink-ring profile with probability ``p_gedeon`` (else the
 paper's Gaussian), a horizontal wind of uniform speed and direction in which the
-thermals drift as bubbles, MIL-F-8785C Dryden gusts (a frozen field, moderate
-intensity at 100 m times a uniform factor) and white cue noise of a uniform
-multiple of TYPICAL_CUE_NOISE.
+thermals drift as bubbles, von Karman turbulence (glider_jax.turbulence: a frozen
+field in space carried by that wind, MIL-F-8785C's moderate intensity at 100 m
+times a uniform factor) and white cue noise of a uniform multiple of
+TYPICAL_CUE_NOISE.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from glider_jax.thermals import (
     GEDEON_MAX_SLOPE,
     ThermalField,
 )
-from glider_jax.turbulence import dryden_turbulence
+from glider_jax.turbulence import von_karman_turbulence
 
 #: Sensor noise std per cue in SI units, about a hobby-grade IMU, pitot and
 #: variometer (rad/s for p, q, r; m/s for V_h, V_a; rad for alpha, beta, theta,
@@ -48,7 +49,7 @@ class AirDistribution:
     others_distance: tuple[float, float] = (100.0, 200.0)  # m from the origin
     p_gedeon: float = 0.5
     max_wind: float = 4.0  # m/s, uniform speed, uniform direction
-    max_turbulence: float = 1.0  # times the moderate Dryden amplitude at 100 m
+    max_turbulence: float = 1.0  # times MIL-F-8785C's moderate sigma_w at 100 m
     max_noise: float = 2.0  # times TYPICAL_CUE_NOISE
     turbulence_modes: int = 64
 
@@ -56,7 +57,8 @@ class AirDistribution:
 @struct.dataclass
 class DrawnAir:
     """One episode's air: the thermals as Gaussian and as Gedeon fields (one of
-    the two weighted 1 by ``gedeon``, 0 or 1) plus a frozen Dryden gust."""
+    the two weighted 1 by ``gedeon``, 0 or 1) plus a frozen von Karman gust
+    (glider_jax.turbulence.VonKarmanTurbulence on still air)."""
 
     gaussian: ThermalField
     gedeon_field: ThermalField
@@ -67,18 +69,16 @@ class DrawnAir:
         g = jnp.asarray(self.gedeon, pos_ned.dtype)
         return ((1.0 - g) * self.gaussian.wind_ned(pos_ned, t)
                 + g * self.gedeon_field.wind_ned(pos_ned, t)
-                + self.gust.gust_ned(jnp.asarray(t, pos_ned.dtype)
-                                     ).astype(pos_ned.dtype))
+                + self.gust.gust_ned(pos_ned, t))
 
     def updraft_bounds(self):
         """The strongest thermal's peak and slope (thermals lie apart) widened
-        by 3 sigma of the gust's vertical axis."""
+        by 3 std of the gust's vertical component and of its gradient."""
         w0 = jnp.abs(jnp.asarray(self.gaussian.w0))
         radius = jnp.asarray(self.gaussian.radius)
         slope = jnp.maximum(GAUSSIAN_MAX_SLOPE, GEDEON_MAX_SLOPE)
-        sigma_w = jnp.asarray(self.gust.amplitude)[..., 2] * jnp.sqrt(
-            self.gust.omega.shape[-1] / 2.0)
-        return jnp.max(w0) + 3.0 * sigma_w, jnp.max(w0 * slope / radius)
+        gust_w, gust_grad = self.gust.updraft_bounds()
+        return jnp.max(w0) + gust_w, jnp.max(w0 * slope / radius) + gust_grad
 
 
 def _thermals(dist: AirDistribution, key: jax.Array) -> dict:
@@ -106,10 +106,10 @@ def draw_air(dist: AirDistribution, key: jax.Array) -> tuple[DrawnAir, jax.Array
     wind = {"north": speed * jnp.cos(heading), "east": speed * jnp.sin(heading)}
     gaussian = ThermalField(**th, **wind, profile="gaussian", drift="bubble")
     gedeon = ThermalField(**th, **wind, profile="gedeon", drift="bubble")
-    gust = dryden_turbulence(k_turb, None, "moderate",
-                             n_modes=dist.turbulence_modes)
-    scale = jax.random.uniform(k_scale, (), maxval=dist.max_turbulence)
-    gust = gust.replace(amplitude=gust.amplitude * scale)
+    gust = von_karman_turbulence(
+        k_turb, None, "moderate", n_modes=dist.turbulence_modes,
+        advection_ned=(wind["north"], wind["east"], 0.0))
+    gust = _scaled(gust, jax.random.uniform(k_scale, (), maxval=dist.max_turbulence))
     is_gedeon = (jax.random.uniform(k_prof, ()) < dist.p_gedeon).astype(
         jnp.float32)
     noise = jax.random.uniform(k_noise, (), maxval=dist.max_noise) * jnp.asarray(
@@ -133,12 +133,21 @@ def widest_air(dist: AirDistribution) -> DrawnAir:
     n = dist.max_thermals
     strongest = {"w0": jnp.full((n,), dist.w0[1]),
                  "radius": jnp.full((n,), dist.radius[0])}
-    gust = dryden_turbulence(jax.random.PRNGKey(0), None, "moderate",
-                             n_modes=dist.turbulence_modes)
+    gust = von_karman_turbulence(jax.random.PRNGKey(0), None, "moderate",
+                                 n_modes=dist.turbulence_modes)
     return air.replace(gaussian=air.gaussian.replace(**strongest),
                        gedeon_field=air.gedeon_field.replace(**strongest),
-                       gust=gust.replace(amplitude=gust.amplitude
-                                         * dist.max_turbulence))
+                       gust=_scaled(gust, WIDEST_GUST_MARGIN * dist.max_turbulence))
+
+
+#: A drawn gust's own std and gradient (its updraft_bounds) vary by a few per cent
+#: from draw to draw of its modes; the widest air's gust has this much more.
+WIDEST_GUST_MARGIN = 1.25
+
+
+def _scaled(gust, factor):
+    """The gust with its amplitudes times ``factor``."""
+    return gust.replace(amp_cos=gust.amp_cos * factor, amp_sin=gust.amp_sin * factor)
 
 
 def _with_air(params: EnvParams, air: DrawnAir, noise_std: jax.Array) -> EnvParams:

@@ -17,7 +17,7 @@ from glider_jax import SoaringEnv, make_env_params
 from glider_jax.allen import AllenUpdraft, allen_scales
 from glider_jax.sharding import stack_trees
 from glider_jax.thermals import GedeonUpdraft, ThermalField, WithWind
-from glider_jax.turbulence import dryden_low_altitude, dryden_turbulence
+from glider_jax.turbulence import von_karman_turbulence
 from glider_jax.updraft import updraft_velocity
 
 
@@ -102,32 +102,6 @@ def test_thermals_sum_and_wind_moves_only_the_ground_track():
     assert drift == pytest.approx(4.0 * 5.0, rel=0.02)
 
 
-@pytest.mark.parametrize("intensity", ["light", "moderate"])
-def test_dryden_std_and_correlation_length_over_a_long_flight(intensity):
-    """20,000 s of the frozen gust at 10 m/s: each axis's std within 5 % of
-    MIL-F-8785C's sigma, and the lag where the autocorrelation falls to 1/e
-    within 10 % of the Dryden formulas' (exp(-s), (1 - s/2) exp(-s), s = V tau/L)."""
-    sigma, scale = dryden_low_altitude(100.0, intensity)
-    assert sigma[2] == pytest.approx(0.1 * {"light": 15, "moderate": 30}[intensity]
-                                     * 0.514444)
-    field = dryden_turbulence(jax.random.PRNGKey(7), intensity=intensity,
-                              airspeed=10.0)
-    dt = 0.1
-    t = jnp.arange(0.0, 20_000.0, dt)
-    gust = np.asarray(jax.jit(jax.vmap(field.gust_ned))(t), np.float64)
-    np.testing.assert_allclose(gust.std(axis=0), sigma, rtol=0.05)
-    lag = np.arange(len(t)) * dt
-    for axis in range(3):
-        x = gust[:, axis] - gust[:, axis].mean()
-        spec = np.fft.rfft(x, 2 * len(x))
-        auto = np.fft.irfft(spec * np.conj(spec))[: len(x)]
-        s = lag * 10.0 / scale[axis]
-        theory = np.exp(-s) if axis == 0 else (1 - s / 2) * np.exp(-s)
-        measured = lag[np.argmax(auto / auto[0] < np.exp(-1.0))]
-        expected = lag[np.argmax(theory < np.exp(-1.0))]
-        assert measured == pytest.approx(expected, rel=0.10), axis
-
-
 @pytest.mark.slow
 def test_each_field_vmaps_and_makes_valid_params():
     """A batch of three of each field in one vmapped call; each makes valid
@@ -142,7 +116,7 @@ def test_each_field_vmaps_and_makes_valid_params():
         "wind": [WithWind(GedeonUpdraft(), north=n) for n in (1.0, 2.0, 3.0)],
     }
     batches = {name: stack_trees(fields) for name, fields in three.items()}
-    batches["turbulence"] = jax.vmap(lambda k: dryden_turbulence(k))(
+    batches["turbulence"] = jax.vmap(lambda k: von_karman_turbulence(k))(
         jax.random.split(jax.random.PRNGKey(0), 3))
     for name, batch in batches.items():
         w = jax.vmap(lambda f: updraft_velocity(f, pos, jnp.asarray(3.0)))(batch)

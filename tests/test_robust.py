@@ -37,8 +37,9 @@ def test_random_air_is_shared_by_every_pilot_from_a_start():
     a = robust.condition_params(c, 3, ("tau",), key).updraft
     b = robust.condition_params(c, 3, ("tau", "V_w"), key).updraft
     d = robust.condition_params(c, 4, ("tau",), key).updraft
-    assert np.array_equal(a.phase, b.phase) and np.array_equal(a.omega, b.omega)
-    assert not np.array_equal(a.phase, d.phase)
+    assert np.array_equal(a.wavevector, b.wavevector)
+    assert np.array_equal(a.amp_cos, b.amp_cos)
+    assert not np.array_equal(a.wavevector, d.wavevector)
     assert isinstance(a.field, GaussianUpdraft)
 
 

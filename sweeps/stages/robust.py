@@ -14,7 +14,7 @@ import numpy as np
 from glider_jax import GaussianUpdraft
 from glider_jax.allen import AllenUpdraft
 from glider_jax.thermals import GedeonUpdraft, ThermalField
-from glider_jax.turbulence import dryden_turbulence
+from glider_jax.turbulence import von_karman_turbulence
 from glider_jax.varied_air import TYPICAL_CUE_NOISE
 from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, AgentSpec, cue_label, eval_params
 from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
@@ -44,9 +44,15 @@ def _field(field) -> Callable[[jax.Array], dict]:
     return lambda key: {"updraft": field}
 
 
+#: Modes of S5's turbulence. Every cue's statistics are the cut spectrum's
+#: whatever the count (glider_jax.turbulence); 64 keep B2's gradient descent
+#: through the field to about 15 minutes a condition on a 2-core CPU.
+TURBULENCE_MODES = 64
+
+
 def _turbulence(intensity: str) -> Callable[[jax.Array], dict]:
-    return lambda key: {"updraft": dryden_turbulence(key, GaussianUpdraft(),
-                                                      intensity)}
+    return lambda key: {"updraft": von_karman_turbulence(
+        key, GaussianUpdraft(), intensity, n_modes=TURBULENCE_MODES)}
 
 
 def _thermals(x, y, w0, radius, east=0.0, drift="none") -> ThermalField:
@@ -74,8 +80,10 @@ CONDITIONS: tuple[Condition, ...] = (
               "2 m/s wind", _field(_thermals([0], [0], [8], [50], 2.0, "bubble"))),
     Condition("wind-4", "as wind-2 with 4 m/s",
               _field(_thermals([0], [0], [8], [50], 4.0, "bubble"))),
-    Condition("turbulence-light", "the paper's thermal plus MIL-F-8785C light "
-              "Dryden gusts (a frozen field per flight)", _turbulence("light")),
+    Condition("turbulence-light", "the paper's thermal plus von Karman turbulence "
+              "that varies in space (MIL-F-8785C light sigma_w and L_w at 100 m, "
+              "64 modes cut at the span; a frozen field per start)",
+              _turbulence("light")),
     Condition("turbulence-moderate", "as above, moderate", _turbulence("moderate")),
     Condition("noise-low", "the paper's air, white noise on every cue (NOISE_LOW)",
               lambda key: {"cue_noise_std": NOISE_LOW}, own_optimum=False),
@@ -86,11 +94,18 @@ NAMES = tuple(c.name for c in CONDITIONS)
 assert NAMES == AIR_CONDITIONS, "sweeps.spec.AIR_CONDITIONS lists CONDITIONS' names"
 
 
-def condition_params(condition: Condition, s: int, live, key) -> object:
-    """The EnvParams of a flight from evaluation start ``s`` in ``condition``
-    (its random air from fold_in(key, s): the same for every pilot)."""
+def condition_key(seed: int, name: str) -> jax.Array:
+    """The key of condition ``name`` in a robust run of ``seed``."""
+    return jax.random.fold_in(jax.random.PRNGKey(seed), NAMES.index(name))
+
+
+def condition_params(condition: Condition, s: int, live, key, start=None) -> object:
+    """The EnvParams of a flight from evaluation start ``s`` (or from ``start``,
+    m north and east, with start index s) in ``condition`` (its random air from
+    fold_in(key, s): the same for every pilot)."""
     changes = condition.changes(jax.random.fold_in(key, s))
-    return eval_params(EVAL_STARTS[s], live).replace(**changes).validate()
+    start = EVAL_STARTS[s] if start is None else start
+    return eval_params(start, live).replace(**changes).validate()
 
 
 def agent_flights(condition: Condition, table: list[AgentSpec], key: jax.Array
@@ -133,6 +148,6 @@ def optimum_R(condition: Condition, key, restarts: int, iterations: int | None,
     return np.asarray(result.R, np.float64)
 
 
-__all__ = ["CONDITIONS", "NAMES", "NOISE_LOW", "Condition",
-           "agent_flights", "condition_params", "fly_agents", "fly_classical",
+__all__ = ["CONDITIONS", "NAMES", "NOISE_LOW", "Condition", "agent_flights",
+           "condition_key", "condition_params", "fly_agents", "fly_classical",
            "optimum_R"]
