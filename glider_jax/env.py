@@ -46,13 +46,16 @@ from glider_jax.state import FlightState, ned_to_body_vector
 
 @struct.dataclass
 class EnvState:
-    """Flight state, controller integrals (2,) in rad s, the agent step count and
-    the sensor noise on the 12 cues (SI units; zeros without noise)."""
+    """Flight state, controller integrals (2,) in rad s, the agent step count,
+    the sensor noise on the 12 cues and the sensors' lagged reading of the 12 cues
+    (SI units; zeros without noise; the live cues without lag)."""
 
     flight: FlightState
     integral: jax.Array
     step: jax.Array
     cue_noise: jax.Array = struct.field(
+        default_factory=lambda: np.zeros(NUM_CUES, np.float32))
+    cue_sensed: jax.Array = struct.field(
         default_factory=lambda: np.zeros(NUM_CUES, np.float32))
 
 
@@ -182,6 +185,25 @@ def next_cue_noise(params: EnvParams, noise: jax.Array, key: jax.Array
     return a * noise + jnp.sqrt(1.0 - a * a) * std * xi
 
 
+def sensed_cues(params: EnvParams, sensed: jax.Array, before: jax.Array,
+                after: jax.Array) -> jax.Array:
+    """The sensors' reading (12,) at the end of an agent step, SI units.
+
+    Each cue through a first-order lag dy/dt = (x - y) / T, T = cue_lag_s (s),
+    solved exactly for a cue x that goes linearly from ``before`` to ``after``
+    over the step: y' = after + a (y - before) - T (after - before) / dt (1 - a),
+    a = exp(-dt / T). Where T = 0 the reading is ``after`` itself, bit for bit.
+    """
+    dtype = after.dtype
+    lag = jnp.asarray(params.cue_lag_s, dtype)
+    on = lag > 0.0
+    safe = jnp.where(on, lag, 1.0)  # no 0 / 0 in the branch not taken (grads)
+    dt = params.agent_step_s
+    a = jnp.exp(-dt / safe)
+    lagged = after + a * (sensed - before) - safe * (after - before) / dt * (1 - a)
+    return jnp.where(on, lagged, after)
+
+
 class SoaringEnv:
     """The paper's soaring task; see the module docstring for the contract.
 
@@ -278,7 +300,8 @@ class SoaringEnv:
         state = EnvState(flight=flight, integral=zero_integral(flight.pos_ned),
                          step=jnp.zeros((), jnp.int32),
                          cue_noise=jnp.asarray(noise, dtype))
-        cues = self.cues(params, state)
+        cues = self.cues(params, state)  # the sensors start settled
+        state = state.replace(cue_sensed=cues)
         return self.observe(params, cues + state.cue_noise), state
 
     def step_env(self, key, state: EnvState, action, params: EnvParams | None = None):
@@ -305,6 +328,8 @@ class SoaringEnv:
         new_state = EnvState(flight=flight, integral=integral, step=state.step + 1,
                              cue_noise=next_cue_noise(params, state.cue_noise, key))
         cues = self.cues(params, new_state)
+        new_state = new_state.replace(cue_sensed=sensed_cues(
+            params, state.cue_sensed, cues_before, cues))
         reward = (specific_energy(params, flight.altitude, cues[CUE.V_a])
                   - specific_energy(params, state.flight.altitude,
                                     cues_before[CUE.V_a]))
@@ -312,8 +337,8 @@ class SoaringEnv:
         truncated = (new_state.step >= params.episode_steps) & ~terminated
         reward = jnp.where(jnp.isfinite(reward), reward, 0.0)
         info = self._info(params, cues, flight, setpoints, new_state)
-        return (self.observe(params, cues + new_state.cue_noise), new_state, reward,
-                terminated, truncated, info)
+        return (self.observe(params, new_state.cue_sensed + new_state.cue_noise),
+                new_state, reward, terminated, truncated, info)
 
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
         """One agent step; resets when the episode ends (gymnax auto-reset)."""

@@ -42,6 +42,10 @@ class EnvParams:
     from the step key (its stationary value from the reset key). Zero by
     default: the paper's noiseless cues. The privileged critic's observation
     and info["cues_si"] stay clean.
+    cue_lag_s (12,): the sensors' dynamics, a first-order lag per cue with this
+    time constant in s (a variometer's is about 1-2 s), applied to the live cue
+    before the noise; 0 (the default) is the paper's ideal sensor, bit for bit.
+    The lag state is carried in EnvState.cue_sensed.
     """
 
     airframe: Airframe = Airframe()
@@ -59,6 +63,7 @@ class EnvParams:
     cue_noise_std: np.ndarray = struct.field(
         default_factory=lambda: np.zeros(NUM_CUES))
     cue_noise_corr_time_s: float = 0.0
+    cue_lag_s: np.ndarray = struct.field(default_factory=lambda: np.zeros(NUM_CUES))
     pitch_limit: float = PAPER_PITCH_LIMIT  # rad, setpoint for action +-1
     roll_limit: float = PAPER_ROLL_LIMIT  # rad
     min_altitude: float = 20.0  # m, paper section 2.3.3
@@ -92,6 +97,8 @@ class EnvParams:
                     high=100.0)
         check_range("EnvParams.cue_noise_corr_time_s", self.cue_noise_corr_time_s,
                     low=0.0, high=1e4)
+        check_shape("EnvParams.cue_lag_s", self.cue_lag_s, (NUM_CUES,))
+        check_range("EnvParams.cue_lag_s", self.cue_lag_s, low=0.0, high=100.0)
         self._validate_envelope()
         self._validate_timing()
         return self
