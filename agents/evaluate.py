@@ -84,41 +84,62 @@ def _policy_batch_shape(policy: Policy) -> tuple[int, ...]:
     return tuple(policy.scaling.obs_offset.shape[:-1])
 
 
-def _reference_ndims(env: Env, params: Any) -> Any:
-    """Per leaf of params: the ndim of one unbatched leaf, read from
-    env.default_params where it has the same leaf (by tree path), else None (a
-    leaf the defaults lack, such as a custom updraft field's)."""
-    ref = {jax.tree_util.keystr(path): jnp.ndim(leaf) for path, leaf in
-           jax.tree_util.tree_flatten_with_path(env.default_params)[0]}
-    return jax.tree_util.tree_map_with_path(
-        lambda path, leaf: ref.get(jax.tree_util.keystr(path)), params)
+def _is_leaf(x: Any) -> bool:
+    return jax.tree_util.treedef_is_leaf(jax.tree_util.tree_structure(x))
+
+
+def _children(tree: Any) -> list[Any]:
+    """The children of a pytree node, one level down."""
+    return jax.tree_util.tree_flatten(tree, is_leaf=lambda x: x is not tree)[0]
+
+
+def _leaf_ranks(tree: Any, ref: Any, shape: tuple[int, ...] | None) -> list:
+    """Per leaf of ``tree`` (in order): its unbatched ndim.
+
+    Read from ``ref`` (env.default_params) where every node on the leaf's path
+    has the same type there: a ThermalField's x_c is not a GaussianUpdraft's,
+    whatever their names. A subtree ``ref`` does not describe (another type) is
+    batched as a whole when every leaf of it leads with ``shape``, else shared
+    by the whole batch; None for its leaves while ``shape`` is unknown.
+    """
+    if _is_leaf(tree) and ref is not None and _is_leaf(ref):
+        return [jnp.ndim(ref)]
+    if not _is_leaf(tree) and type(tree) is type(ref):
+        kids, ref_kids = _children(tree), _children(ref)
+        if len(kids) == len(ref_kids):
+            return [r for kid, rk in zip(kids, ref_kids, strict=True)
+                    for r in _leaf_ranks(kid, rk, shape)]
+    leaves = jax.tree.leaves(tree)
+    if shape is None:
+        return [None] * len(leaves)
+    n = len(shape)
+    batched = all(jnp.shape(x)[:n] == shape for x in leaves)
+    return [jnp.ndim(x) - (n if batched else 0) for x in leaves]
 
 
 def _params_batch_shape(env: Env, params: Any) -> tuple[int, ...]:
-    """Broadcast of the leading axes of every leaf beyond its unbatched ndim (the
-    leaves env.default_params has; the others follow that batch shape)."""
-    ndims = jax.tree.leaves(_reference_ndims(env, params),
-                            is_leaf=lambda x: x is None)
+    """Broadcast of the leading axes of every leaf beyond its unbatched ndim,
+    over the leaves env.default_params describes (_leaf_ranks)."""
+    ranks = _leaf_ranks(params, env.default_params, None)
     shapes = [jnp.shape(x)[: jnp.ndim(x) - r]
-              for x, r in zip(jax.tree.leaves(params), ndims, strict=True)
+              for x, r in zip(jax.tree.leaves(params), ranks, strict=True)
               if r is not None]
     return tuple(np.broadcast_shapes(*shapes)) if shapes else ()
 
 
 def _flatten_params(env: Env, params: Any, shape: tuple[int, ...]) -> Any:
-    """Params flattened to (prod(shape), ...). A leaf unknown to the defaults is
-    batched when it leads with ``shape``, else shared by the whole batch."""
+    """Params flattened to (prod(shape), ...): each leaf's batch axes (beyond
+    its unbatched ndim, _leaf_ranks) broadcast to ``shape``."""
     n = int(np.prod(shape))
+    leaves, treedef = jax.tree.flatten(params)
+    ranks = _leaf_ranks(params, env.default_params, shape)
 
     def one(x, r):
         x = jnp.asarray(x)
-        if r is None:
-            r = x.ndim - len(shape) if x.shape[:len(shape)] == shape else x.ndim
         core = x.shape[x.ndim - r:]
         return jnp.broadcast_to(x, shape + core).reshape((n,) + core)
 
-    ndims = _reference_ndims(env, params)
-    return jax.tree.map(one, params, ndims, is_leaf=lambda x: x is None)
+    return treedef.unflatten([one(x, r) for x, r in zip(leaves, ranks, strict=True)])
 
 
 def _flatten(tree: Any, ref: Any, shape: tuple[int, ...]) -> Any:
@@ -157,11 +178,17 @@ def batched_rollouts(env: Env, max_steps: int | None, trajectories: bool):
 
 def evaluate_batch(policy: TrainState | Policy, env: Env, env_params: Any,
                    key: jax.Array, *, episodes: int = 1, max_steps: int | None = None,
-                   trajectories: bool = False) -> dict[str, Any]:
+                   trajectories: bool = False,
+                   params_batch_shape: tuple[int, ...] | None = None
+                   ) -> dict[str, Any]:
     """Fly every (policy, env_params) pair of the broadcast batch `episodes` times.
 
-    policy: a TrainState or Policy with batch shape P; env_params: batch shape E
-    (leading axes beyond env.default_params'). B = broadcast(P, E). Returns
+    policy: a TrainState or Policy with batch shape P; env_params: batch shape E,
+    the leading axes beyond env.default_params' (matched by type along each
+    leaf's path), or ``params_batch_shape`` where given. A field the defaults do
+    not have (a ThermalField where they hold a GaussianUpdraft) is stacked when
+    all its leaves lead with E, else shared; give params_batch_shape where a
+    shared field's arrays could be read as stacked. B = broadcast(P, E). Returns
     {"returns": (*B, episodes) float32} and, with trajectories=True (max_steps
     required), "trajectory": per-step arrays of shape (*B, episodes, max_steps,
     ...) with keys obs, action, reward, info, valid, terminated, truncated.
@@ -170,7 +197,8 @@ def evaluate_batch(policy: TrainState | Policy, env: Env, env_params: Any,
         raise ValueError("trajectories=True needs max_steps (an int)")
     policy = policy_of(policy)
     p_shape = _policy_batch_shape(policy)
-    e_shape = _params_batch_shape(env, env_params)
+    e_shape = (_params_batch_shape(env, env_params) if params_batch_shape is None
+               else tuple(params_batch_shape))
     shape = tuple(np.broadcast_shapes(p_shape, e_shape))
     n = int(np.prod(shape))
     one_pol = jax.tree.map(lambda x: x[(0,) * len(p_shape)], policy)
@@ -190,11 +218,13 @@ def evaluate_batch(policy: TrainState | Policy, env: Env, env_params: Any,
 
 
 def evaluate(state: TrainState | Policy, env: Env, env_params: Any, key: jax.Array,
-             episodes: int = 10, max_steps: int | None = None) -> jax.Array:
+             episodes: int = 10, max_steps: int | None = None,
+             params_batch_shape: tuple[int, ...] | None = None) -> jax.Array:
     """Deterministic-policy episode returns, shape (*B, episodes) (see evaluate_batch).
 
     A return is the sum of (unscaled) rewards of one episode until terminated or
     truncated (or max_steps, if given).
     """
     return evaluate_batch(state, env, env_params, key, episodes=episodes,
-                          max_steps=max_steps)["returns"]
+                          max_steps=max_steps,
+                          params_batch_shape=params_batch_shape)["returns"]

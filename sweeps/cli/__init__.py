@@ -119,6 +119,12 @@ def _updraft_default() -> str:
     return f"w0={u.w0:g},x_c={u.x_c:g},y_c={u.y_c:g},spread={u.spread:g}"
 
 
+def _air_conditions() -> tuple[str, ...]:
+    from sweeps.spec import AIR_CONDITIONS
+
+    return AIR_CONDITIONS
+
+
 def _critics() -> tuple[str, ...]:
     from sweeps.spec import CRITICS
 
@@ -218,7 +224,7 @@ def _robust_parser(sub) -> None:
         description="Fly every saved agent of a run, the classical pilot (B3) and "
                     "the optimum (B2) from the eight evaluation starts in a table "
                     "of air conditions (Gedeon and Allen thermals, several "
-                    "thermals, wind with drift, Dryden turbulence, cue noise); "
+                    "thermals, wind with drift, turbulence, cue noise); "
                     "write robust.csv, optimum.csv, summary.json, robust.png and "
                     "report.md (which cue sets keep their rank, which collapse) "
                     "into a new folder. docs/study.md, S5.")
@@ -237,7 +243,12 @@ def _robust_parser(sub) -> None:
     rob.add_argument("--optimum-from", type=Path, default=None, metavar="DIR",
                      help="take B2 from an earlier robust folder (the same "
                           "conditions and seed fly the same air) instead of "
-                          "optimising again (default: none, optimise)")
+                          "optimising again (default: none, optimise); a folder "
+                          "with conditions/ or with optimum.csv (a committed run)")
+    rob.add_argument("--own-optimum", default=None, metavar="NAMES",
+                     help="conditions, joined by ',', whose B2 is optimised here "
+                          "even with --optimum-from (their air changed since that "
+                          "folder) (default: none)")
     _where(rob, "none, one of --out and --resume is required")
 
 
@@ -288,11 +299,17 @@ def build_parser() -> argparse.ArgumentParser:
                          "docs/study.md, Starts) or 'x,y;x,y;...' in m (north, "
                          "east); write --starts=-50,-50;... when the first is "
                          "negative")
-    ev.add_argument("--updraft", default=_updraft_default(),
+    ev.add_argument("--updraft", default=None,
                     help="Gaussian updraft V_w = w0 exp(-((x-x_c)^2 + (y-y_c)^2) / "
                          "spread) (paper eq. 5) as 'w0=..,x_c=..,y_c=..,spread=..': "
                          "w0 in m/s (up), x_c and y_c in m (north, east), spread in "
-                         "m^2; fields left out keep the paper's values")
+                         "m^2; fields left out keep the paper's values (default: "
+                         f"{_updraft_default()})")
+    ev.add_argument("--air", default=None, metavar="CONDITION",
+                    help="fly in one of S5's air conditions instead of --updraft: "
+                         f"{', '.join(_air_conditions())} (docs/study.md, S5; "
+                         "random air is drawn per start as S5 draws it; default: "
+                         "none, fly --updraft)")
     ev.add_argument("--cues", default="own",
                     help="'own' (each agent's training cues) or names joined by '+'"
                          " (the others show 0), e.g. 'tau+V_w'")

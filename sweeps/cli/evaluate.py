@@ -11,6 +11,7 @@ import numpy as np
 from glider_jax import CUE_NAMES, GaussianUpdraft
 from sweeps.distributed import is_main
 from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
+from sweeps.stages import robust
 from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
 from sweeps.stages.train import td3_config
 from sweeps.storage.policies import load_policies
@@ -35,10 +36,10 @@ def parse_starts(text: str) -> tuple[tuple[float, float], ...]:
     return starts
 
 
-def parse_updraft(text: str) -> GaussianUpdraft:
-    """'w0=8,x_c=0,...' -> a validated GaussianUpdraft."""
+def parse_updraft(text: str | None) -> GaussianUpdraft:
+    """'w0=8,x_c=0,...' -> a validated GaussianUpdraft (None: the paper's)."""
     values = {}
-    for item in filter(None, text.split(",")):
+    for item in filter(None, (text or "").split(",")):
         name, _, value = item.partition("=")
         if name.strip() not in UPDRAFT_FIELDS:
             raise UsageError(f"--updraft field {name.strip()!r} is unknown; allowed: "
@@ -51,6 +52,20 @@ def parse_updraft(text: str) -> GaussianUpdraft:
         return GaussianUpdraft(**values).validate()
     except ValueError as err:
         raise UsageError(str(err)) from err
+
+
+def parse_air(text: str | None, updraft: str | None) -> robust.Condition | None:
+    """An S5 condition's name -> the Condition (None: fly --updraft)."""
+    if text is None:
+        return None
+    by_name = {c.name: c for c in robust.CONDITIONS}
+    if text not in by_name:
+        raise UsageError(f"--air {text!r} is unknown; allowed: "
+                         f"{', '.join(by_name)}")
+    if updraft is not None:
+        raise UsageError(f"--air {text} and --updraft {updraft!r} both name the air;"
+                         " allowed: one of them")
+    return by_name[text]
 
 
 def parse_cues(text: str) -> tuple[str, ...] | None:
@@ -70,8 +85,10 @@ def _folder(path: Path) -> Path:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> None:
-    """Fly each saved agent from the starts in the updraft; write one CSV."""
+    """Fly each saved agent from the starts in the updraft (or in an S5 air
+    condition, its random air drawn per start as S5 draws it); write one CSV."""
     starts = parse_starts(args.starts)
+    condition = parse_air(args.air, args.updraft)
     updraft = parse_updraft(args.updraft)
     cues = parse_cues(args.cues)
     if args.out.exists():
@@ -81,12 +98,14 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
                          "exist; allowed: a new file in an existing folder")
     policy, table, spec = load_policies(_folder(args.checkpoint), td3_config)
     batch = RolloutBatch()
+    key = None if condition is None else robust.condition_key(0, condition.name)
     for a, agent in enumerate(table):
         for s, start in enumerate(starts):
             live = agent.cues if cues is None else cues
-            p = eval_params(start, live).replace(updraft=updraft)
-            batch.add(a, p, **flight_labels("evaluate", cue_label(live, explicit=True),
-                                            s, start))
+            p = (eval_params(start, live).replace(updraft=updraft) if key is None
+                 else robust.condition_params(condition, s, live, key, start))
+            batch.add(a, p, **flight_labels(args.air or "evaluate",
+                                            cue_label(live, explicit=True), s, start))
     flown = fly(policy, batch, jax.random.PRNGKey(spec.seed), env=flight_env(spec))
     write_csv(args.out, rows(batch, flown, table))  # process 0 writes
     if is_main():

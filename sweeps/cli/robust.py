@@ -8,7 +8,6 @@ import sys
 import time
 from pathlib import Path
 
-import jax
 import numpy as np
 
 from sweeps.analysis import robust as analysis
@@ -53,14 +52,19 @@ def cmd_robust(args: argparse.Namespace) -> None:
                              "(or --resume DIR alone); allowed: a run folder with "
                              "saved agents and a new folder")
         read_agents(_folder(args.run))  # refuses a folder without agents, early
+        own = [n for n in (args.own_optimum or "").split(",") if n.strip()]
+        if own:
+            parse_conditions(",".join(own))  # refuses unknown names
         spec = {"preset": COMMAND, "run": str(args.run.resolve()),
                 "conditions": list(parse_conditions(args.conditions)),
+                "own_optimum": [n.strip() for n in own],
                 "restarts": args.restarts, "iterations": args.iterations,
                 "fine_iterations": args.fine_iterations, "seed": 0,
                 "optimum_from": (None if args.optimum_from is None
                                  else str(args.optimum_from.resolve()))}
         if spec["optimum_from"] is not None:
-            _check_optimum_from(Path(spec["optimum_from"]), spec["conditions"])
+            _check_optimum_from(Path(spec["optimum_from"]),
+                                [n for n in spec["conditions"] if n not in own])
         run = RunDir.create(args.out, COMMAND, spec)
     if is_main():
         print(f"folder: {run.path}", file=sys.stderr)
@@ -81,11 +85,12 @@ def cmd_robust(args: argparse.Namespace) -> None:
 def _condition(run: RunDir, condition, policy, env, table, spec: dict) -> None:
     """One condition's rows and optimum, in conditions/NAME.csv and .json; the
     policies fly in ``env`` (sweeps.spec.flight_env of their run's spec)."""
-    key = jax.random.fold_in(jax.random.PRNGKey(spec["seed"]),
-                             robust.NAMES.index(condition.name))
+    key = robust.condition_key(spec["seed"], condition.name)
     rows = (robust.fly_agents(policy, condition, table, key, env)
             + robust.fly_classical(condition, key))
-    if spec.get("optimum_from"):  # the same conditions and seed: the same air
+    reuse = (spec.get("optimum_from")
+             and condition.name not in spec.get("own_optimum", []))
+    if reuse:  # the same conditions and seed: the same air
         opt = _optimum_from(Path(spec["optimum_from"]), condition.name)
     elif condition.own_optimum:
         opt = robust.optimum_R(condition, key, spec["restarts"],
@@ -116,8 +121,14 @@ def _check_optimum_from(folder: Path, names) -> None:
 
 
 def _optimum_from(folder: Path, name: str) -> np.ndarray:
-    """B2 of condition ``name`` from an earlier robust folder."""
+    """B2 of condition ``name`` from an earlier robust folder: its
+    conditions/NAME.json, or the rows of its optimum.csv (a committed run)."""
     file = folder / CONDITIONS / f"{name}.json"
+    if not file.is_file() and (folder / "optimum.csv").is_file():
+        rows = [r for r in read_csv(folder / "optimum.csv") if r["condition"] == name]
+        if len(rows) == len(EVAL_STARTS):
+            rows.sort(key=lambda r: int(r["eval_start"]))
+            return np.asarray([float(r["R"]) for r in rows])
     if not file.is_file():
         raise UsageError(f"--optimum-from {folder}: no B2 for {name!r} yet; "
                          "allowed: continue with --resume once that folder has it")
@@ -145,6 +156,15 @@ def _write_outputs(run: RunDir, spec: dict) -> None:
     what = {c.name: c.what for c in robust.CONDITIONS}
     text = [f"# Robustness of {spec['run']}", "",
             f"git {run.manifest['git_revision']}; B2 with {spec['restarts']} "
-            "restarts per start.", "",
+            f"restarts per start{_optimum_source(spec)}.", "",
             *analysis.report_section(summary, names, what)]
     atomic_write_text(run.path / "report.md", "\n".join(text))
+
+
+def _optimum_source(spec: dict) -> str:
+    """Where B2 came from, for the report's first line ('' when optimised here)."""
+    if not spec.get("optimum_from"):
+        return ""
+    own = spec.get("own_optimum") or []
+    mine = f"; optimised here for {', '.join(own)}" if own else ""
+    return f", taken from {spec['optimum_from']}{mine}"
