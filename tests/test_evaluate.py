@@ -90,3 +90,69 @@ def test_repeated_evaluation_compiles_once(states):
         params = params.replace(max_speed=params.max_speed + 0.5 * seed)
         agents.evaluate(states, env, params, jax.random.PRNGKey(seed), episodes=2)
     assert batched_rollouts(env, None, False)._cache_size() == 1
+
+
+@pytest.fixture(scope="module")
+def three_paper_agents():
+    """Three of docs/paper-run's saved agents and the env they fly in."""
+    from sweeps.saved import agent_env, load_agents
+
+    policy, table = load_agents("docs/paper-run")
+    return (jax.tree.map(lambda x: x[:3], policy), table[:3],
+            agent_env("docs/paper-run"))
+
+
+def _thermals(n: int):
+    from glider_jax import ThermalField
+
+    return ThermalField(x_c=np.linspace(0.0, 120.0, n), y_c=np.zeros(n),
+                        w0=np.linspace(8.0, 5.0, n), radius=np.full(n, 50.0))
+
+
+@pytest.mark.parametrize("n_thermals", [pytest.param(1, marks=pytest.mark.slow), 2,
+                                        pytest.param(4, marks=pytest.mark.slow)])
+def test_any_thermal_field_flies_stacked_over_agents(three_paper_agents, n_thermals):
+    """sweeps.flight_params(table, updraft=ThermalField(...)) through
+    agents.evaluate: one R per agent, each equal to that agent flown alone; the
+    field shared (not stacked; 3 thermals for 3 agents) flies the same."""
+    from sweeps.saved import flight_params
+
+    policy, table, env = three_paper_agents
+    field = _thermals(n_thermals)
+    params = flight_params(table, updraft=field)
+    R = np.asarray(agents.evaluate(policy, env, params, jax.random.PRNGKey(0),
+                                   episodes=1, max_steps=40))
+    assert R.shape == (3, 1) and np.isfinite(R).all()
+    one = jax.tree.map(lambda x: x[1], params)
+    alone = agents.evaluate(jax.tree.map(lambda x: x[1], policy), env, one,
+                            jax.random.PRNGKey(0), episodes=1, max_steps=40)
+    # float32 rounding scales with the specific energies R is a difference of
+    np.testing.assert_allclose(np.asarray(alone).ravel(), R[1], atol=0.1)
+    if n_thermals == 1:
+        shared = flight_params(table).replace(updraft=_thermals(3))  # one field
+        stacked = flight_params(table, updraft=_thermals(3))
+        np.testing.assert_allclose(
+            agents.evaluate(policy, env, shared, jax.random.PRNGKey(0), episodes=1,
+                            max_steps=40),
+            agents.evaluate(policy, env, stacked, jax.random.PRNGKey(0), episodes=1,
+                            max_steps=40), atol=1e-3)
+
+
+@pytest.mark.slow
+def test_turbulence_drawn_per_agent_flies_stacked(three_paper_agents):
+    """Three different von Karman fields, one per agent, stacked by vmap."""
+    from glider_jax import GaussianUpdraft, von_karman_turbulence
+    from sweeps.saved import flight_params
+
+    policy, table, env = three_paper_agents
+    fields = jax.vmap(lambda k: von_karman_turbulence(k, GaussianUpdraft(),
+                                                      n_modes=8))(
+        jax.random.split(jax.random.PRNGKey(3), 3))
+    params = flight_params(table).replace(updraft=fields)
+    R = np.asarray(agents.evaluate(policy, env, params, jax.random.PRNGKey(0),
+                                   episodes=1, max_steps=40))
+    alone = agents.evaluate(jax.tree.map(lambda x: x[2], policy), env,
+                            jax.tree.map(lambda x: x[2], params),
+                            jax.random.PRNGKey(0), episodes=1, max_steps=40)
+    assert R.shape == (3, 1) and len(set(R.ravel().tolist())) == 3
+    np.testing.assert_allclose(np.asarray(alone).ravel(), R[2], atol=0.1)
