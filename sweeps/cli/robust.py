@@ -158,6 +158,9 @@ def _write_outputs(run: RunDir, spec: dict) -> None:
             f"git {run.manifest['git_revision']}; B2 with {spec['restarts']} "
             f"restarts per start{_optimum_source(spec)}.", "",
             *analysis.report_section(summary, names, what)]
+    notes = run.path / "notes.md"  # written by hand, kept through re-renders
+    if notes.is_file():
+        text += ["", "## Notes", "", notes.read_text().strip(), ""]
     atomic_write_text(run.path / "report.md", "\n".join(text))
 
 
