@@ -109,6 +109,26 @@ def test_evaluate_command_writes_the_same_tidy_csv(tiny_run, tmp_path):
                                        rel=1e-5, abs=0.02)
 
 
+def test_evaluate_flies_in_an_s5_condition(tiny_run, tmp_path):
+    """--air gedeon: rows labelled with the condition, R equal to agents.evaluate
+    in S5's Gedeon thermal (w0 8 m/s, R 50 m) from the same start."""
+    from glider_jax import GedeonUpdraft
+
+    out = tmp_path / "gedeon.csv"
+    assert main(["evaluate", str(tiny_run), "--air", "gedeon", "--starts=-50,-50",
+                 "--out", str(out)]) == 0
+    rows = read_csv(out)
+    assert {r["stage"] for r in rows} == {"gedeon"}
+    policy, table, spec = load_policies(tiny_run / "agents", td3_config)
+    one = jax.tree.map(lambda x: x[0], policy)
+    params = eval_params((-50.0, -50.0), table[0].cues).replace(
+        updraft=GedeonUpdraft(w0=8.0, radius=50.0))
+    got = agents.evaluate(one, flight_env(spec), params, jax.random.PRNGKey(1),
+                          episodes=1)
+    row = next(r for r in rows if r["agent"] == 0)
+    np.testing.assert_allclose(float(got[0]), row["R"], rtol=1e-3, atol=0.02)
+
+
 def _listing(path):
     return sorted((p.relative_to(path), p.stat().st_mtime_ns)
                   for p in path.rglob("*"))
