@@ -45,7 +45,7 @@ from sweeps.stages.train import td3_config, train_params
 CHUNK = 5_000  # the study's chunk, for amortising validation and checkpoints
 
 
-def _median_seconds(fn, args, repeats: int) -> float:
+def median_seconds(fn, args, repeats: int) -> float:
     jax.block_until_ready(fn(*args))  # compile and warm up
     times = []
     for _ in range(repeats):
@@ -73,7 +73,7 @@ def chunk_rate(spec, n: int, steps: int, repeats: int) -> tuple[float, object]:
     cfg, env, params, state = _setup(spec, n)
     run = jax.jit(jax.vmap(lambda s, p: agents.make_train_chunks(
         cfg, env, p, steps)[1](s)[0]))
-    seconds = _median_seconds(run, (state, params), repeats)
+    seconds = median_seconds(run, (state, params), repeats)
     return n * steps / seconds, (cfg, env, params, run(state, params))
 
 
@@ -134,7 +134,7 @@ def part_seconds(cfg, env, params, state, steps: int, repeats: int) -> dict:
                     actor, 1.0 / (cfg.update_every * cfg.policy_delay))}
     out = {}
     for name, (body, per) in per_step.items():
-        sec = _median_seconds(_scanned(body, steps), (state, params), repeats)
+        sec = median_seconds(_scanned(body, steps), (state, params), repeats)
         out[name] = (sec / (n * steps), per)
     return out
 

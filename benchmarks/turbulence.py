@@ -15,12 +15,11 @@ Two tables, each a median of --repeats timings after a warm-up:
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from train_profile import median_seconds  # benchmarks/' one timing helper
 
 
 def parse_args(argv=None):
@@ -32,17 +31,6 @@ def parse_args(argv=None):
     return ap.parse_args(argv)
 
 
-def median_time(fn, *args, repeats: int) -> float:
-    """Median wall time of fn(*args) (blocked), after one warm-up call."""
-    jax.block_until_ready(fn(*args))
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def trig_table(repeats: int) -> None:
     from glider_jax.turbulence import sincos
 
@@ -50,7 +38,7 @@ def trig_table(repeats: int) -> None:
                            maxval=1e4)
     ours = jax.jit(lambda v: sum(sincos(v)))
     peer = jax.jit(lambda v: jnp.sin(v) + jnp.cos(v))
-    t_ours, t_peer = (median_time(f, x, repeats=repeats) for f in (ours, peer))
+    t_ours, t_peer = (median_seconds(f, (x,), repeats) for f in (ours, peer))
     diff = float(jnp.max(jnp.abs(ours(x) - peer(x))))
     print("| 10M sin + cos | median s | vs jnp |")
     print("|---|---:|---:|")
@@ -91,7 +79,7 @@ def flight_table(args) -> None:
     base = None
     for name, field in cases:
         fn, keys = flight(field, args.gliders, args.steps)
-        t = median_time(fn, keys, repeats=args.repeats)
+        t = median_seconds(fn, (keys,), args.repeats)
         base = t if base is None else base
         print(f"| {name} | {t:.3f} | {args.gliders * args.steps / t:,.0f} | "
               f"{t / base:.1f}x the time |")
