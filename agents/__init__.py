@@ -1,4 +1,7 @@
-"""Hand-written TD3 (Fujimoto et al. 2018) in Flax for batches of agents.
+"""Hand-written TD3 (Fujimoto et al. 2018) in Flax for batches of agents, and
+SHAC (Xu et al. 2022), which learns through a differentiable env's gradients;
+``make_train`` / ``make_train_chunks`` / ``validate_config`` pick the learner by
+the config's type (TD3Config or SHACConfig).
 
 Generic over environments with the gymnax 1.x contract (reset, step with
 auto-reset and info["final_observation"], step_env, default_params, Box spaces);
@@ -13,23 +16,42 @@ from agents.checkpoint import (
     save_checkpoint,
 )
 from agents.config import TD3Config, stack_configs
-from agents.contract import Env, PrivilegedEnv, has_critic_observation
+from agents.contract import (
+    Env,
+    PrivilegedEnv,
+    SmoothBreaksEnv,
+    has_break_margins,
+    has_critic_observation,
+)
 from agents.evaluate import Policy, act, evaluate, evaluate_batch, policy_of
+from agents.learners import (
+    LEARNERS,
+    learner_name,
+    make_train,
+    make_train_chunks,
+    validate_config,
+)
+from agents.shac import SHACState
+from agents.shac_config import SHACConfig
 from agents.td3 import TrainState
-from agents.train import make_train, make_train_chunks
-from agents.validate import validate_config
 
 __all__ = [
     "CheckpointError",
     "Env",
+    "LEARNERS",
     "ReplayBuffer",
     "Policy",
     "PrivilegedEnv",
+    "SHACConfig",
+    "SHACState",
+    "SmoothBreaksEnv",
     "TD3Config",
     "act",
     "evaluate",
     "evaluate_batch",
+    "has_break_margins",
     "has_critic_observation",
+    "learner_name",
     "policy_of",
     "read_meta",
     "restore_checkpoint",

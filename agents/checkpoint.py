@@ -1,11 +1,14 @@
-"""Save / restore a batch of TD3 agents with orbax-checkpoint, refusing bad ones.
+"""Save / restore a batch of agents (TD3 or SHAC) with orbax-checkpoint, refusing
+bad ones.
 
 Layout of a checkpoint directory:
-  state/          orbax StandardCheckpointer tree (the TrainState batch)
+  state/          orbax StandardCheckpointer tree (the TrainState or SHACState
+                  batch)
   td3_meta.json   config fingerprint, batch shape, dims, whether the buffer is in,
                   which critic (symmetric or privileged, with the critic
-                  observation's size); written last, so a directory without it
-                  is partial.
+                  observation's size), the learner ("td3" or "shac"; files
+                  written before SHAC lack it and are TD3's); written last, so a
+                  directory without it is partial.
 
 Multi-host (jax.distributed): every process calls save_checkpoint with the same
 global batch and path; orbax writes each process's shards, process 0 the
@@ -24,8 +27,9 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
-from agents.config import TD3Config
 from agents.contract import Env
+from agents.learners import LearnerConfig, learner_name
+from agents.shac import Ctx, init_shac_state
 from agents.td3 import Nets, TrainState, init_state
 
 META = "td3_meta.json"
@@ -53,7 +57,7 @@ def _sync(name: str) -> None:
         multihost_utils.sync_global_devices(name)
 
 
-def _meta(state: TrainState, config: TD3Config, include_buffer: bool,
+def _meta(state: TrainState, config: LearnerConfig, include_buffer: bool,
           extra: dict | None) -> dict:
     critic_dim = (None if state.critic_scaling is None
                   else int(state.critic_scaling.obs_offset.shape[-1]))
@@ -64,6 +68,7 @@ def _meta(state: TrainState, config: TD3Config, include_buffer: bool,
         "obs_dim": int(state.obs.shape[-1]),
         "action_dim": int(state.scaling.act_low.shape[-1]),
         "critic": config.critic,
+        "learner": learner_name(config),
         "critic_obs_dim": critic_dim,
         "include_buffer": include_buffer,
         "step": int(np.max(_host(state.step))),
@@ -71,16 +76,18 @@ def _meta(state: TrainState, config: TD3Config, include_buffer: bool,
     }
 
 
-def save_checkpoint(path: str | os.PathLike, state: TrainState, config: TD3Config,
+def save_checkpoint(path: str | os.PathLike, state: TrainState, config: LearnerConfig,
                     *, include_buffer: bool = True, extra: dict | None = None) -> Path:
     """Write a batch of agents to a new directory `path` (never overwrites).
 
-    include_buffer=False drops the replay buffers (much smaller; a resumed run
-    then starts from an empty buffer and is no longer bit-identical).
+    include_buffer=False drops TD3's replay buffers (much smaller; a resumed run
+    then starts from an empty buffer and is no longer bit-identical). A SHAC
+    state has no buffer: it is always saved whole.
     """
     path = Path(path).absolute()
     if path.exists():
         raise FileExistsError(f"refusing to overwrite existing checkpoint {path}")
+    include_buffer = include_buffer or not hasattr(state, "buffer")
     meta = _meta(state, config, include_buffer, extra)
     tree = state if include_buffer else state.replace(buffer=None)
     _sync(f"checkpoint {path}: checked")  # all looked before process 0 makes it
@@ -116,7 +123,13 @@ def read_meta(path: str | os.PathLike) -> dict:
     return meta
 
 
-def _check_config(path: Path, meta: dict, config: TD3Config) -> None:
+def _check_config(path: Path, meta: dict, config: LearnerConfig) -> None:
+    learner = meta.get("learner", "td3")  # written before SHAC: TD3's
+    if learner != learner_name(config):
+        raise CheckpointError(
+            f"checkpoint {path} was trained by {learner}, the given config is "
+            f"{learner_name(config)}'s ({type(config).__name__}); refusing to "
+            "load it")
     saved = meta.get("critic", "symmetric")  # written before the field: symmetric
     if saved != config.critic:
         raise CheckpointError(
@@ -134,18 +147,27 @@ def _check_config(path: Path, meta: dict, config: TD3Config) -> None:
             "refusing to load it")
 
 
-def abstract_state(config: TD3Config, env: Env, env_params: Any,
-                   batch_shape: tuple[int, ...]) -> TrainState:
-    """ShapeDtypeStructs of a TrainState batch (no computation, no allocation)."""
+def _init_fn(config: LearnerConfig, env: Env, env_params: Any):
+    """init(key) -> a fresh state of the config's learner."""
+    if learner_name(config) == "shac":
+        ctx = Ctx(config, env, env_params)
+        return lambda k: init_shac_state(ctx, k)
     nets = Nets(config, env.action_space(env_params).shape[0])
-    fn = lambda k: init_state(config, nets, env, env_params, k)  # noqa: E731
+    return lambda k: init_state(config, nets, env, env_params, k)
+
+
+def abstract_state(config: LearnerConfig, env: Env, env_params: Any,
+                   batch_shape: tuple[int, ...]) -> TrainState:
+    """ShapeDtypeStructs of a TrainState (or SHACState) batch (no computation, no
+    allocation)."""
+    fn = _init_fn(config, env, env_params)
     for _ in batch_shape:
         fn = jax.vmap(fn)
     keys = jax.ShapeDtypeStruct(tuple(batch_shape) + (2,), np.uint32)
     return jax.eval_shape(fn, keys)
 
 
-def restore_checkpoint(path: str | os.PathLike, config: TD3Config, env: Env,
+def restore_checkpoint(path: str | os.PathLike, config: LearnerConfig, env: Env,
                        env_params: Any = None, sharding: Any = None) -> TrainState:
     """Restore the batch saved at `path`, checking it is complete and matches.
 

@@ -13,6 +13,11 @@ say), while the actor, and so every flight of a trained policy, sees only
 ``obs``. Its ``step`` must then put the critic observation of the state reached
 before the reset in ``info["final_critic_observation"]``, as it does the
 observation in ``info["final_observation"]``.
+
+Optional, for the gradient learner (agents.shac): an env with the method of
+``SmoothBreaksEnv`` tells how far each step ended from its break conditions, so
+that the loss can weight rewards by a smooth survival instead of the hard stop
+(Suh et al. 2022; as the glider's optimum B2 does).
 """
 
 from __future__ import annotations
@@ -72,6 +77,22 @@ class PrivilegedEnv(Protocol):
         """A Box of shape (critic_obs_dim,); its finite bounds normalise the
         critics' inputs as observation_space's do the actor's."""
         ...
+
+
+@runtime_checkable
+class SmoothBreaksEnv(Protocol):
+    """The optional break margins (see the module docstring)."""
+
+    def break_margins(self, params: Any, info: dict) -> jax.Array:
+        """(k,) signed distances of the state a step reached (read from that
+        step's info) to the env's k break conditions, each in units of its own
+        softness scale: positive inside the envelope, 0 on a break boundary."""
+        ...
+
+
+def has_break_margins(env: Any) -> bool:
+    """Whether ``env`` provides break_margins (SmoothBreaksEnv)."""
+    return callable(getattr(env, "break_margins", None))
 
 
 #: The key of ``step``'s info holding the pre-reset critic observation.

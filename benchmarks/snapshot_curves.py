@@ -24,14 +24,14 @@ import numpy as np
 from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
 from sweeps.stages.fly import RolloutBatch, fly
 from sweeps.stages.select import SELECTION
-from sweeps.stages.train import td3_config
+from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies
 
 
 def snapshot_returns(run: Path) -> tuple[np.ndarray, np.ndarray, list]:
     """(R (chunks, agents) eight-start means, validation R (chunks, agents),
     agent table)."""
-    policy, table, spec = load_policies(run / "agents", td3_config)
+    policy, table, spec = load_policies(run / "agents", learner_config)
     treedef = jax.tree.structure(policy)
     files = sorted((run / SELECTION).glob("chunk_*.npz"))
     batch = RolloutBatch()
@@ -70,7 +70,7 @@ def main() -> None:
     args = parser.parse_args()
     means, val, table = snapshot_returns(args.run)
     kept = kept_so_far(val)
-    chunk_steps = load_policies(args.run / "agents", td3_config)[2].chunk_steps
+    chunk_steps = load_policies(args.run / "agents", learner_config)[2].chunk_steps
     labels = [cue_label(a.cues) for a in table]
     ix = np.arange(means.shape[1])
     print("| cues | steps | snapshot: median / best / worst | kept so far |")

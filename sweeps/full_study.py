@@ -23,7 +23,7 @@ from sweeps.spec import StudySpec, flight_env
 from sweeps.stages import select
 from sweeps.stages.fly import fly, rows
 from sweeps.stages.mask import own_cue_flights
-from sweeps.stages.train import td3_config
+from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies, read_selection
 from sweeps.storage.results import write_csv
 from sweeps.storage.rundir import RunDir
@@ -45,7 +45,7 @@ def run_full(run: RunDir, spec: StudySpec, on_chunk=None) -> None:
 def evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     """Every kept agent with its own cues from the evaluation starts: results.csv
     (stage B1, one row per agent and start, with its kept chunk)."""
-    policy, table, _ = load_policies(run.path / AGENTS, td3_config)
+    policy, table, _ = load_policies(run.path / AGENTS, learner_config)
     chosen = read_selection(run.path / AGENTS)
     batch = own_cue_flights(table, range(len(table)), spec.group, spec.eval_starts)
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 10_000)

@@ -7,7 +7,7 @@ from pathlib import Path
 import agents
 from glider_jax.sharding import stack_trees
 from sweeps.spec import AgentSpec, eval_params, flight_env
-from sweeps.stages.train import td3_config
+from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies, read_spec
 
 
@@ -20,7 +20,7 @@ def load_agents(run_dir: str | Path) -> tuple[agents.Policy, list[AgentSpec]]:
     """The saved agents of a run folder (or its agents/): (policy batch over the
     agents, their table: group, cues, training start, seed). For Python users;
     ``glider-sweep evaluate`` reads the same. They fly in agent_env(run_dir)."""
-    policy, table, _ = load_policies(_agents_folder(run_dir), td3_config)
+    policy, table, _ = load_policies(_agents_folder(run_dir), learner_config)
     return policy, table
 
 

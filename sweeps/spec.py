@@ -40,6 +40,15 @@ S4_COMBOS: tuple[tuple[str, ...], ...] = (
 GROUPS: tuple[str, ...] = ("S4", "B1")
 #: The critics a study may train (agents.TD3Config.critic).
 CRITICS: tuple[str, ...] = ("privileged", "symmetric")
+#: The learners a study may train with (StudySpec.learner; agents.LEARNERS):
+#: TD3, or SHAC through the simulator's gradients.
+LEARNERS: tuple[str, ...] = ("td3", "shac")
+#: SHAC's step budget per agent (every env of it), chunk and metrics interval for
+#: glider-sweep train: whole windows of num_envs x horizon = 32 x 32 = 1024 env
+#: steps (sweeps.stages.train.shac_config), a metrics row per 8 windows.
+SHAC_STEPS = 131_072
+SHAC_CHUNK_STEPS = 16_384
+SHAC_LOG_INTERVAL = 8_192
 #: Most past frames an actor may remember (glider_jax.memory.MAX_FRAMES).
 MAX_MEMORY_FRAMES = MAX_FRAMES
 #: Most validation flights per agent (StudySpec.validation_headings).
@@ -177,6 +186,10 @@ class StudySpec:
     #: snapshots' validation R follows their eight-start R more closely than with
     #: 8 (docs/study.md, Snapshot and seed selection).
     validation_headings: int = 16
+    #: The learner (LEARNERS): "td3" (agents.TD3Config, the study's) or "shac"
+    #: (agents.SHACConfig: short-horizon actor-critic through the simulator's
+    #: gradients, sweeps.stages.train.shac_config).
+    learner: str = "td3"
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
@@ -189,6 +202,9 @@ class StudySpec:
         if self.critic not in CRITICS:
             raise ValueError(f"critic = {self.critic!r} is unknown; allowed: "
                              f"{', '.join(CRITICS)}")
+        if self.learner not in LEARNERS:
+            raise ValueError(f"learner = {self.learner!r} is unknown; allowed: "
+                             f"{', '.join(LEARNERS)}")
         if self.group not in GROUPS:
             raise ValueError(f"group = {self.group!r} is unknown; allowed: "
                              f"{', '.join(GROUPS)}")
@@ -316,7 +332,8 @@ _OPTIONAL_FIELDS: dict[str, object] = {"eval_starts": list(range(len(EVAL_STARTS
                                        "critic": "symmetric", "air": "paper",
                                        "update_every": 1, "buffer_size": 100_000,
                                        "group": "S4", "memory_frames": 0,
-                                       "validation_headings": 8}
+                                       "validation_headings": 8,
+                                       "learner": "td3"}
 LEGACY_DEFAULTS = _OPTIONAL_FIELDS
 
 

@@ -33,7 +33,7 @@ from sweeps.stages.fly import fly, merge, rows, trajectories
 from sweeps.stages.mask import candidate_table, masking_flights, own_flights
 from sweeps.stages.optimum import CSV_NAME, run_optimum
 from sweeps.stages.pilot import pilot_flights
-from sweeps.stages.train import BatchTrainer, td3_config, train_all
+from sweeps.stages.train import BatchTrainer, learner_config, train_all
 from sweeps.storage.policies import load_policies, read_selection, save_policies
 from sweeps.storage.results import write_csv, write_json, write_npz
 from sweeps.storage.rundir import RunDir
@@ -111,7 +111,7 @@ def train_stage(run: RunDir, spec: StudySpec, on_chunk) -> None:
 
 def _evaluate(run: RunDir, spec: StudySpec) -> None:
     """S0-S4 and B3 from the evaluation starts: results.csv/.json, trajectories."""
-    policy, table, _ = load_policies(run.path / AGENTS, td3_config)
+    policy, table, _ = load_policies(run.path / AGENTS, learner_config)
     chosen = read_selection(run.path / AGENTS)
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 10_000)
     starts = spec.eval_starts
@@ -177,7 +177,7 @@ def _animation(run: RunDir, spec: StudySpec) -> None:
     out = run.path / figures.FIGURES / ANIMATION
     if out.is_file():  # written by an attempt killed after it
         return
-    policy, table, _ = load_policies(run.path / AGENTS, td3_config)
+    policy, table, _ = load_policies(run.path / AGENTS, learner_config)
     best = json.loads((run.path / "results.json").read_text())["best_s0_agent"]
     starts = [s for s in ANIMATION_STARTS if s in spec.eval_starts]
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 20_000)

@@ -4,7 +4,7 @@
   glider-sweep full [--preset full|quick|tiny] [--out DIR | --resume RUN_DIR]
   glider-sweep train --cues tau,V_w [--seeds N] [--steps N] [--train-start X,Y]
                      [--critic privileged|symmetric] [--memory-frames N]
-                     [--out DIR | --resume RUN_DIR]
+                     [--learner td3|shac] [--out DIR | --resume RUN_DIR]
   glider-sweep evaluate CHECKPOINT_DIR [--starts ...] [--updraft ...] --out CSV
   glider-sweep optimum --out DIR [--restarts N]
   glider-sweep robust RUN_DIR [--conditions all] --out DIR | --resume DIR
@@ -126,6 +126,18 @@ def _critics() -> tuple[str, ...]:
 
 
 
+def _learners() -> tuple[str, ...]:
+    from sweeps.spec import LEARNERS
+
+    return LEARNERS
+
+
+def _shac_steps() -> int:
+    from sweeps.spec import SHAC_STEPS
+
+    return SHAC_STEPS
+
+
 def _where(parser: argparse.ArgumentParser, default_out: str) -> None:
     """--out DIR | --resume RUN_DIR."""
     where = parser.add_mutually_exclusive_group()
@@ -182,6 +194,12 @@ def _train_parser(sub) -> None:
                             f"(0 to 180) (default: {base.train_heading_spread_deg:g})")
     train.add_argument("--memory-frames", type=_frames, default=None, metavar="N",
                        help=_memory_help(f"{base.memory_frames}, the paper preset's"))
+    train.add_argument("--learner", default=None, choices=_learners(),
+                       help="'td3' (the study's) or 'shac' (short-horizon "
+                            "actor-critic through the simulator's gradients, "
+                            "agents.shac; its --steps count every env of an agent, "
+                            "in whole 1024-step windows, default "
+                            f"{_shac_steps()}) (default: td3)")
     _where(train, "runs/train-CUES-YYYYmmdd-HHMMSS")
 
 

@@ -85,10 +85,10 @@ def cmd_animate(args: argparse.Namespace) -> None:
     agent = default_agent(args.run) if args.agent is None else args.agent
     check_agent(folder, agent)
     from sweeps.analysis.animation import fly_agent, render
-    from sweeps.stages.train import td3_config
+    from sweeps.stages.train import learner_config
     from sweeps.storage.policies import load_policies
 
-    policy, table, spec = load_policies(folder, td3_config)
+    policy, table, spec = load_policies(folder, learner_config)
     flights, updraft = fly_agent(policy, table, agent, starts,
                                  jax.random.PRNGKey(spec.seed),
                                  env=flight_env(spec))

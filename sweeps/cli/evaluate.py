@@ -12,7 +12,7 @@ from glider_jax import CUE_NAMES, GaussianUpdraft
 from sweeps.distributed import is_main
 from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
 from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
-from sweeps.stages.train import td3_config
+from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import write_csv
 from sweeps.storage.rundir import UsageError
@@ -79,7 +79,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     if not args.out.parent.is_dir():
         raise UsageError(f"--out {args.out}: folder {args.out.parent} does not "
                          "exist; allowed: a new file in an existing folder")
-    policy, table, spec = load_policies(_folder(args.checkpoint), td3_config)
+    policy, table, spec = load_policies(_folder(args.checkpoint), learner_config)
     batch = RolloutBatch()
     for a, agent in enumerate(table):
         for s, start in enumerate(starts):

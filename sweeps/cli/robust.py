@@ -15,7 +15,7 @@ from sweeps.analysis import robust as analysis
 from sweeps.distributed import is_main, sync
 from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, flight_env
 from sweeps.stages import robust
-from sweeps.stages.train import td3_config
+from sweeps.stages.train import learner_config
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.policies import load_policies, read_agents
 from sweeps.storage.results import read_csv, write_csv, write_json
@@ -64,7 +64,7 @@ def cmd_robust(args: argparse.Namespace) -> None:
         run = RunDir.create(args.out, COMMAND, spec)
     if is_main():
         print(f"folder: {run.path}", file=sys.stderr)
-    policy, table, run_spec = load_policies(_folder(Path(spec["run"])), td3_config)
+    policy, table, run_spec = load_policies(_folder(Path(spec["run"])), learner_config)
     env = flight_env(run_spec)
     by_name = {c.name: c for c in robust.CONDITIONS}
     for name in spec["conditions"]:

@@ -11,15 +11,24 @@ from pathlib import Path
 import agents
 from glider_jax import CUE_NAMES
 from sweeps.distributed import is_main
-from sweeps.spec import S0_TRAIN_START, StudySpec, cue_label, preset
-from sweeps.stages.train import td3_config
+from sweeps.spec import (
+    S0_TRAIN_START,
+    SHAC_CHUNK_STEPS,
+    SHAC_LOG_INTERVAL,
+    SHAC_STEPS,
+    StudySpec,
+    cue_label,
+    preset,
+)
+from sweeps.stages.train import learner_config
 from sweeps.storage.rundir import MANIFEST, RunDir, UsageError
 from sweeps.study import run_train
 
 COMMAND = "train"
 #: The options that define a new run (a resumed run keeps its own).
 SPEC_OPTIONS = ("cues", "seeds", "steps", "train_start", "critic",
-                "train_heading_spread_deg", "air", "update_every", "memory_frames")
+                "train_heading_spread_deg", "air", "update_every", "memory_frames",
+                "learner")
 
 
 def parse_cue_set(text: str) -> tuple[str, ...]:
@@ -50,9 +59,19 @@ def parse_train_start(text: str) -> tuple[float, float]:
     return (x, y)
 
 
-def train_spec(args: argparse.Namespace) -> StudySpec:
-    """The paper preset's S4 settings with the one cue set, start and seeds."""
+def _learner_base(learner: str) -> StudySpec:
+    """The paper preset, with SHAC's budget, chunk and metrics interval (whole
+    windows, sweeps.stages.train) for learner 'shac'."""
     base = preset("paper")
+    if learner != "shac":
+        return base
+    return dataclasses.replace(base, total_steps=SHAC_STEPS,
+                               chunk_steps=SHAC_CHUNK_STEPS,
+                               log_interval=SHAC_LOG_INTERVAL)
+
+
+def _steps(args: argparse.Namespace, base: StudySpec) -> tuple[int, int]:
+    """(total steps, chunk steps) of --steps, checked against the intervals."""
     steps = args.steps if args.steps is not None else base.total_steps
     chunk = min(base.chunk_steps, steps)
     if steps % chunk or steps % base.log_interval:
@@ -61,6 +80,14 @@ def train_spec(args: argparse.Namespace) -> StudySpec:
             f" interval) nor up to it a multiple of {base.log_interval} (the metrics"
             f" interval); allowed: {base.log_interval}, {2 * base.log_interval}, ..."
             f" {base.chunk_steps}, then multiples of {base.chunk_steps}")
+    return steps, chunk
+
+
+def train_spec(args: argparse.Namespace) -> StudySpec:
+    """The paper preset's S4 settings with the one cue set, start and seeds."""
+    learner = args.learner or "td3"
+    base = _learner_base(learner)
+    steps, chunk = _steps(args, base)
     start = (S0_TRAIN_START if args.train_start is None
              else parse_train_start(args.train_start))
     seeds = args.seeds or base.s4_seeds
@@ -75,8 +102,8 @@ def train_spec(args: argparse.Namespace) -> StudySpec:
             air=args.air or base.air,
             update_every=args.update_every or base.update_every,
             memory_frames=(base.memory_frames if args.memory_frames is None
-                           else args.memory_frames))
-        agents.validate_config(td3_config(spec))  # before anything is written
+                           else args.memory_frames), learner=learner)
+        agents.validate_config(learner_config(spec))  # before anything is written
     except ValueError as err:
         raise UsageError(str(err)) from err
     return spec

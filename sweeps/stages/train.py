@@ -16,6 +16,7 @@ import numpy as np
 import agents
 from glider_jax import SoaringEnv
 from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
+from glider_jax.smooth_breaks import SmoothBreaks
 from glider_jax.varied_air import VariedAirEnv
 from sweeps.distributed import AGENT_AXIS, agent_mesh, sync, to_host
 from sweeps.spec import AgentSpec, StudySpec, eval_params, with_memory
@@ -44,11 +45,33 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
                             buffer_size=spec.buffer_size, **STUDY_TD3)
 
 
+#: The study's SHAC settings beyond agents.SHACConfig's defaults (Xu et al.
+#: 2022's): 32 envs per agent, 100 forward steps (one episode) to stagger them;
+#: measured in agents/README.md, "SHAC against TD3".
+STUDY_SHAC = {"num_envs": 32, "stagger_steps": 100}
+
+
+def shac_config(spec: StudySpec) -> agents.SHACConfig:
+    """The study's SHAC configuration (defaults of agents.SHACConfig otherwise)."""
+    return agents.SHACConfig(total_steps=spec.total_steps,
+                             reward_scale=REWARD_SCALE, actor_hidden=spec.hidden,
+                             critic_hidden=spec.hidden,
+                             log_interval=spec.log_interval, critic=spec.critic,
+                             **STUDY_SHAC)
+
+
+def learner_config(spec: StudySpec) -> agents.TD3Config | agents.SHACConfig:
+    """The config of the spec's learner (StudySpec.learner): td3_config or
+    shac_config; what load_policies needs to read any run's agents."""
+    return shac_config(spec) if spec.learner == "shac" else td3_config(spec)
+
+
 def training_env(spec: StudySpec):
     """SoaringEnv, or in varied air VariedAirEnv (a new draw each episode), with
-    the spec's actor memory (spec.with_memory)."""
-    return with_memory(VariedAirEnv() if spec.air == "varied" else SoaringEnv(),
-                       spec)
+    the spec's actor memory (spec.with_memory); for SHAC with the smooth break
+    margins its loss weights rewards by (glider_jax.smooth_breaks)."""
+    env = with_memory(VariedAirEnv() if spec.air == "varied" else SoaringEnv(), spec)
+    return SmoothBreaks(env) if spec.learner == "shac" else env
 
 
 def train_params(spec: StudySpec, agent: AgentSpec):
@@ -82,7 +105,7 @@ class BatchTrainer:
 
     def __init__(self, spec: StudySpec, env=None):
         self.spec, self.env = spec, env or training_env(spec)
-        self.config = td3_config(spec)
+        self.config = learner_config(spec)
         self.table = spec.agents()
         self.n_batch = padded_size(len(self.table), jax.device_count())
         padded = self.table + self.table[-1:] * (self.n_batch - len(self.table))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import jax
 import orbax.checkpoint as ocp
@@ -25,7 +26,7 @@ META = "agents.json"
 
 
 def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
-                  config: agents.TD3Config, selection: dict | None = None) -> None:
+                  config, selection: dict | None = None) -> None:
     """Write the policies of a trained batch to a new folder ``path``.
 
     ``selection``: per-agent lists (kept_chunk, validation_R) kept beside them.
@@ -87,11 +88,12 @@ def read_spec(path: Path) -> StudySpec:
     return _read_meta(path)[1]
 
 
-def load_policies(path: Path, config_of: Callable[[StudySpec], agents.TD3Config]
+def load_policies(path: Path, config_of: Callable[[StudySpec], Any]
                   ) -> tuple[agents.Policy, list[AgentSpec], StudySpec]:
     """(policy batch, agent table, spec) from a folder written by save_policies.
 
-    ``config_of(spec)`` (stages.train.td3_config) must give the saved TD3 config.
+    ``config_of(spec)`` (stages.train.learner_config) must give the saved config
+    (a TD3Config or SHACConfig).
     """
     meta, spec, table = _read_meta(path)
     config = config_of(spec)

@@ -1,0 +1,205 @@
+"""TD3 against SHAC on the same work, in one script on one machine (issue 24).
+
+Usage (from the repo root):
+    python benchmarks/learners.py [--cue-sets all tau+V_w] [--learners td3 shac]
+        [--seeds 8] [--td3-steps 35000] [--shac-steps 131072] [--devices 2]
+        [--json out.json]
+
+Each (cue set, learner) trains --seeds agents exactly as ``glider-sweep train
+--cues SET --learner L`` does (sweeps.cli.train.train_spec: the paper preset's
+settings, privileged critic, two past frames of the actor's own cues, training
+start (-50, -50) m with the heading drawn over the circle; TD3 from
+sweeps.stages.train.td3_config, SHAC from shac_config), the seeds vmapped and
+split over --devices CPU devices, keys fold_in(PRNGKey(0), i) as the train
+command's. After every chunk (TD3 5,000 env steps, SHAC 16,384) each agent flies
+the eight evaluation starts of sweeps.spec (EVAL_STARTS, heading +x, its own
+cues, the study's flight env) and the script records each seed's eight-start
+mean R (J/kg) of its current policy, the training wall time so far (chunks
+only, the first one's compilation included; evaluation left out) and the env
+steps per agent (SHAC: all its envs together); for SHAC also the actor
+gradient's global norm before clipping (mean and largest over the chunk's
+windows and seeds) and the share of windows clipped. The table gives median /
+best / worst over the seeds per chunk and the first wall time at which the
+median reached --bar (J/kg, per cue set).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+BARS = {"all": 6000.0, "tau+V_w": 5500.0}
+
+
+def _args() -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--cue-sets", nargs="+", default=["all", "tau+V_w"])
+    p.add_argument("--learners", nargs="+", default=["td3", "shac"])
+    p.add_argument("--seeds", type=int, default=8)
+    p.add_argument("--td3-steps", type=int, default=35_000)
+    p.add_argument("--shac-steps", type=int, default=131_072)
+    p.add_argument("--devices", type=int, default=2)
+    p.add_argument("--json", help="also write every measurement to this file")
+    return p.parse_args()
+
+
+def study_spec(cues: str, learner: str, seeds: int, steps: int):
+    """The spec glider-sweep train builds for these options."""
+    from sweeps.cli.train import train_spec
+
+    return train_spec(argparse.Namespace(
+        cues=cues.replace("+", ","), seeds=seeds, steps=steps, train_start=None,
+        critic=None, air=None, update_every=None, memory_frames=None,
+        train_heading_spread_deg=None, learner=learner))
+
+
+def _compiled(spec, mesh):
+    """(config, env, init(keys), chunk(states), n_chunks) over the agents."""
+    import jax
+    import numpy as np
+    from jax.sharding import PartitionSpec
+
+    import agents
+    from glider_jax.sharding import stack_trees
+    from sweeps.stages.train import learner_config, train_params, training_env
+
+    cfg, env = learner_config(spec), training_env(spec)
+    table = spec.agents()
+    params = stack_trees([train_params(spec, a) for a in table])
+    agents.validate_config(cfg, env, env.default_params)
+
+    def fns(p):
+        return agents.make_train_chunks(cfg, env, p, spec.chunk_steps)
+
+    part = PartitionSpec(mesh.axis_names[0])
+    shard = lambda f: jax.jit(jax.shard_map(  # noqa: E731
+        jax.vmap(f), mesh=mesh, in_specs=(part, part), out_specs=part,
+        check_vma=False))
+    init = shard(lambda k, p: fns(p)[0](k))
+    chunk = shard(lambda s, p: fns(p)[1](s))
+    root = jax.random.PRNGKey(spec.seed)
+    keys = jax.vmap(lambda i: jax.random.fold_in(root, i))(np.arange(len(table)))
+    return cfg, params, keys, init, chunk, spec.total_steps // spec.chunk_steps
+
+
+def eight_start_means(spec, policy) -> list[float]:
+    """Each agent's mean R (J/kg) over the eight evaluation starts."""
+    import jax
+    import numpy as np
+
+    import agents
+    from glider_jax.sharding import stack_trees
+    from sweeps.spec import EVAL_STARTS, eval_params, flight_env
+
+    cues = spec.s4_combos[0]
+    eval_p = stack_trees([eval_params(s, cues) for s in EVAL_STARTS])
+    policy = jax.tree.map(lambda x: np.asarray(x)[:, None], policy)
+    ret = agents.evaluate_batch(policy, flight_env(spec),
+                                jax.tree.map(lambda x: x[None], eval_p),
+                                jax.random.PRNGKey(1))["returns"]
+    return np.asarray(ret)[..., 0].mean(axis=1).tolist()
+
+
+def _gradient_stats(metrics) -> dict:
+    import numpy as np
+
+    if "grad_norm" not in metrics:
+        return {}
+    m = {k: np.asarray(v) for k, v in metrics.items()}
+    return {"grad_norm_mean": float(np.mean(m["grad_norm"])),
+            "grad_norm_max": float(np.max(m["grad_norm_max"])),
+            "clip_fraction": float(np.mean(m["clip_fraction"])),
+            "nonfinite_windows": float(np.sum(m["nonfinite_windows"]))}
+
+
+def run(cues: str, learner: str, args, mesh) -> dict:
+    """Train one (cue set, learner) batch in chunks, flying it after each."""
+    import jax
+    import numpy as np
+
+    import agents
+    from glider_jax.sharding import shard_batch
+
+    steps = args.shac_steps if learner == "shac" else args.td3_steps
+    spec = study_spec(cues, learner, args.seeds, steps)
+    cfg, params, keys, init, chunk, n = _compiled(spec, mesh)
+    params = shard_batch(params, mesh)
+    t0 = time.perf_counter()
+    state = init(shard_batch(np.asarray(keys), mesh), params)
+    jax.block_until_ready(state)
+    train_s, rows = time.perf_counter() - t0, []
+    for k in range(n):
+        t = time.perf_counter()
+        state, metrics = chunk(state, params)
+        policy = jax.device_get(agents.policy_of(state))
+        train_s += time.perf_counter() - t
+        per_seed = eight_start_means(spec, policy)
+        row = {"steps": (k + 1) * spec.chunk_steps, "train_s": train_s,
+               "mean_R_per_seed": per_seed, **_gradient_stats(metrics)}
+        rows.append(row)
+        extra = (f"  |g| {row['grad_norm_mean']:.2f} (max {row['grad_norm_max']:.1f})"
+                 f" clipped {row['clip_fraction']:.2f}" if "grad_norm_mean" in row
+                 else "")
+        print(f"  {learner:4s} {cues:8s} {row['steps']:7d} steps: median "
+              f"{np.median(per_seed):6.0f} best {max(per_seed):6.0f} worst "
+              f"{min(per_seed):6.0f} (train {train_s:.0f} s){extra}", flush=True)
+    return {"cues": cues, "learner": learner, "config": cfg.to_dict(),
+            "rows": rows}
+
+
+def time_to_bar(result: dict, bar: float) -> tuple[float, int] | None:
+    """(train seconds, env steps) of the first chunk whose median reached bar."""
+    import numpy as np
+
+    for row in result["rows"]:
+        if np.median(row["mean_R_per_seed"]) >= bar:
+            return row["train_s"], row["steps"]
+    return None
+
+
+def print_table(results: list[dict]) -> None:
+    import numpy as np
+
+    print("\n| cues | learner | env steps per agent | train s | median / best / "
+          "worst R (J/kg) | mean |g| before clip (max) | windows clipped |")
+    print("|---|---|---:|---:|---|---|---:|")
+    for r in results:
+        for row in r["rows"]:
+            x = row["mean_R_per_seed"]
+            g = (f"{row['grad_norm_mean']:.2f} ({row['grad_norm_max']:.1f}) | "
+                 f"{row['clip_fraction']:.2f}" if "grad_norm_mean" in row
+                 else "- | -")
+            print(f"| {r['cues']} | {r['learner']} | {row['steps']:,} | "
+                  f"{row['train_s']:.0f} | {np.median(x):,.0f} / {max(x):,.0f} / "
+                  f"{min(x):,.0f} | {g} |")
+    print("\n| cues | bar (J/kg) | learner | first median >= bar: train s, env "
+          "steps |")
+    print("|---|---:|---|---|")
+    for r in results:
+        bar = BARS.get(r["cues"], 6000.0)
+        hit = time_to_bar(r, bar)
+        cell = f"{hit[0]:.0f} s, {hit[1]:,}" if hit else "not reached"
+        print(f"| {r['cues']} | {bar:,.0f} | {r['learner']} | {cell} |")
+
+
+def main() -> None:
+    args = _args()
+    from glider_jax.sharding import batch_mesh, force_host_device_count
+
+    force_host_device_count(args.devices)
+    import jax
+
+    mesh = batch_mesh(jax.devices()[: args.devices])
+    results = []
+    for cues in args.cue_sets:
+        for learner in args.learners:
+            results.append(run(cues, learner, args, mesh))
+            if args.json:
+                with open(args.json, "w") as f:
+                    json.dump({"args": vars(args), "results": results}, f, indent=1)
+    print_table(results)
+
+
+if __name__ == "__main__":
+    main()
