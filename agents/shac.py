@@ -349,7 +349,7 @@ def window(ctx: Ctx, state: SHACState, _) -> tuple[SHACState, Metrics]:
                    "value": rec["v"].mean(), "windows": jnp.ones(())}
 
 
-def _summarise(m: Metrics, max_norm: jax.Array) -> Metrics:
+def _summarise(m: Metrics) -> Metrics:
     """One metrics row from the windows' metrics (NaN where undefined)."""
     s = jax.tree.map(lambda x: x.sum(axis=0), m)
     finite = s["windows"] - s["nonfinite"]
@@ -378,7 +378,7 @@ def _prepare(config: SHACConfig, env: Env, env_params: Any):
     def block(state, _):
         state, m = jax.lax.scan(lambda s, x: window(ctx, s, x), state, None,
                                 length=per_row)
-        return state, _summarise(m, config.grad_clip)
+        return state, _summarise(m)
 
     def blocks(state: SHACState, n: int):
         return jax.lax.scan(block, state, None, length=n)

@@ -2,7 +2,7 @@
 
 Usage (from the repo root):
     python benchmarks/learners.py [--cue-sets all tau+V_w] [--learners td3 shac]
-        [--seeds 8] [--td3-steps 35000] [--shac-steps 131072] [--devices 2]
+        [--seeds 8] [--td3-steps 35000] [--shac-steps 65536] [--devices 2]
         [--json out.json]
 
 Each (cue set, learner) trains --seeds agents exactly as ``glider-sweep train
@@ -11,7 +11,7 @@ settings, privileged critic, two past frames of the actor's own cues, training
 start (-50, -50) m with the heading drawn over the circle; TD3 from
 sweeps.stages.train.td3_config, SHAC from shac_config), the seeds vmapped and
 split over --devices CPU devices, keys fold_in(PRNGKey(0), i) as the train
-command's. After every chunk (TD3 5,000 env steps, SHAC 16,384) each agent flies
+command's. After every chunk (TD3 5,000 env steps, SHAC 8,192) each agent flies
 the eight evaluation starts of sweeps.spec (EVAL_STARTS, heading +x, its own
 cues, the study's flight env) and the script records each seed's eight-start
 mean R (J/kg) of its current policy, the training wall time so far (chunks
@@ -38,7 +38,7 @@ def _args() -> argparse.Namespace:
     p.add_argument("--learners", nargs="+", default=["td3", "shac"])
     p.add_argument("--seeds", type=int, default=8)
     p.add_argument("--td3-steps", type=int, default=35_000)
-    p.add_argument("--shac-steps", type=int, default=131_072)
+    p.add_argument("--shac-steps", type=int, default=65_536)
     p.add_argument("--devices", type=int, default=2)
     p.add_argument("--json", help="also write every measurement to this file")
     return p.parse_args()
@@ -138,9 +138,9 @@ def run(cues: str, learner: str, args, mesh) -> dict:
         row = {"steps": (k + 1) * spec.chunk_steps, "train_s": train_s,
                "mean_R_per_seed": per_seed, **_gradient_stats(metrics)}
         rows.append(row)
-        extra = (f"  |g| {row['grad_norm_mean']:.2f} (max {row['grad_norm_max']:.1f})"
-                 f" clipped {row['clip_fraction']:.2f}" if "grad_norm_mean" in row
-                 else "")
+        extra = (f"  grad norm {row['grad_norm_mean']:.2f} (max "
+                 f"{row['grad_norm_max']:.1f}) clipped {row['clip_fraction']:.2f}"
+                 if "grad_norm_mean" in row else "")
         print(f"  {learner:4s} {cues:8s} {row['steps']:7d} steps: median "
               f"{np.median(per_seed):6.0f} best {max(per_seed):6.0f} worst "
               f"{min(per_seed):6.0f} (train {train_s:.0f} s){extra}", flush=True)
@@ -162,7 +162,7 @@ def print_table(results: list[dict]) -> None:
     import numpy as np
 
     print("\n| cues | learner | env steps per agent | train s | median / best / "
-          "worst R (J/kg) | mean |g| before clip (max) | windows clipped |")
+          "worst R (J/kg) | gradient norm before clip: mean (max) | windows clipped |")
     print("|---|---|---:|---:|---|---|---:|")
     for r in results:
         for row in r["rows"]:

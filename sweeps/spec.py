@@ -44,11 +44,12 @@ CRITICS: tuple[str, ...] = ("privileged", "symmetric")
 #: TD3, or SHAC through the simulator's gradients.
 LEARNERS: tuple[str, ...] = ("td3", "shac")
 #: SHAC's step budget per agent (every env of it), chunk and metrics interval for
-#: glider-sweep train: whole windows of num_envs x horizon = 32 x 32 = 1024 env
-#: steps (sweeps.stages.train.shac_config), a metrics row per 8 windows.
-SHAC_STEPS = 131_072
-SHAC_CHUNK_STEPS = 16_384
-SHAC_LOG_INTERVAL = 8_192
+#: glider-sweep train: whole windows of num_envs x horizon = 16 x 32 = 512 env
+#: steps (sweeps.stages.train.shac_config), a metrics row per 8 windows; the
+#: budget is 128 windows (agents/README.md, SHAC against TD3).
+SHAC_STEPS = 65_536
+SHAC_CHUNK_STEPS = 8_192
+SHAC_LOG_INTERVAL = 4_096
 #: Most past frames an actor may remember (glider_jax.memory.MAX_FRAMES).
 MAX_MEMORY_FRAMES = MAX_FRAMES
 #: Most validation flights per agent (StudySpec.validation_headings).

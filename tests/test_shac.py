@@ -86,7 +86,7 @@ def test_glider_window_gradient_matches_central_differences():
         v = _direction(state.actor, jax.random.PRNGKey(5))
         analytic = sum(jnp.vdot(g, d) for g, d in zip(
             jax.tree.leaves(grad), jax.tree.leaves(v), strict=True))
-        eps = 1e-6
+        eps = 1e-3  # smaller steps meet the loss's rounding
         plus = jax.tree.map(lambda p, d: p + eps * d, state.actor, v)
         minus = jax.tree.map(lambda p, d: p - eps * d, state.actor, v)
         numeric = (loss(plus) - loss(minus)) / (2 * eps)
@@ -289,3 +289,54 @@ def test_train_command_records_the_learner():
     legacy = {k: v for k, v in train_spec(args()).to_dict().items()
               if k != "learner"}
     assert StudySpec.from_dict(legacy).learner == "td3"
+
+
+@pytest.mark.slow
+def test_train_command_with_shac_then_evaluate(tmp_path, capsys):
+    """glider-sweep train --learner shac: two tau + V_w agents, 8 windows each;
+    the manifest and the saved agents say shac; glider-sweep evaluate flies them
+    unchanged; a resume of the finished run changes nothing."""
+    import csv
+    import json
+
+    from sweeps.cli import main
+    from sweeps.spec import EVAL_STARTS
+    from sweeps.stages.train import STUDY_SHAC
+
+    run = tmp_path / "shac"
+    assert main(["train", "--cues", "tau,V_w", "--seeds", "2", "--steps", "8192",
+                 "--learner", "shac", "--out", str(run)]) == 0
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["spec"]["learner"] == "shac"
+    meta = json.loads((run / "agents" / "agents.json").read_text())
+    assert meta["config"]["num_envs"] == STUDY_SHAC["num_envs"]
+    out = tmp_path / "e.csv"
+    assert main(["evaluate", str(run), "--out", str(out)]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 2 * len(EVAL_STARTS)
+    assert all(np.isfinite(float(r["R"])) for r in rows)
+    assert main(["train", "--resume", str(run)]) == 0
+
+
+def test_glider_break_margins_are_zero_on_the_envelope():
+    """glider_jax.smooth_breaks: each margin is 0 on its break boundary and in
+    units of its scale inside; SmoothBreaks is the inner env otherwise."""
+    from glider_jax import SoaringEnv
+    from glider_jax.cues import CUE, NUM_CUES
+    from glider_jax.memory import CueMemory
+    from glider_jax.smooth_breaks import SCALE_ALPHA, SmoothBreaks, break_margins
+
+    env = SmoothBreaks(CueMemory(SoaringEnv(), frames=2, last_action=False))
+    p = env.default_params
+    cues = np.zeros(NUM_CUES)
+    cues[CUE.alpha] = p.max_alpha - 2 * SCALE_ALPHA
+    info = {"altitude": jnp.asarray(p.min_altitude + 10.0),
+            "airspeed": jnp.asarray(p.min_airspeed), "cues_si": jnp.asarray(cues)}
+    m = np.asarray(break_margins(p, info))
+    np.testing.assert_allclose(m, [2.0, 0.0, p.max_airspeed - p.min_airspeed, 2.0],
+                               rtol=1e-6, atol=1e-6)
+    assert agents.has_break_margins(env) and not agents.has_break_margins(env.inner)
+    assert agents.has_critic_observation(env)
+    assert env == SmoothBreaks(CueMemory(SoaringEnv(), frames=2, last_action=False))
+    assert hash(env) == hash(SmoothBreaks(CueMemory(SoaringEnv(), 2, False)))
+    assert env.observation_space(p).shape == env.inner.observation_space(p).shape

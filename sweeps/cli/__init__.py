@@ -132,10 +132,11 @@ def _learners() -> tuple[str, ...]:
     return LEARNERS
 
 
-def _shac_steps() -> int:
-    from sweeps.spec import SHAC_STEPS
+def _shac_steps() -> tuple[int, int, int]:
+    """SHAC's (default steps, metrics interval, chunk) for glider-sweep train."""
+    from sweeps.spec import SHAC_CHUNK_STEPS, SHAC_LOG_INTERVAL, SHAC_STEPS
 
-    return SHAC_STEPS
+    return SHAC_STEPS, SHAC_LOG_INTERVAL, SHAC_CHUNK_STEPS
 
 
 def _where(parser: argparse.ArgumentParser, default_out: str) -> None:
@@ -197,9 +198,11 @@ def _train_parser(sub) -> None:
     train.add_argument("--learner", default=None, choices=_learners(),
                        help="'td3' (the study's) or 'shac' (short-horizon "
                             "actor-critic through the simulator's gradients, "
-                            "agents.shac; its --steps count every env of an agent, "
-                            "in whole 1024-step windows, default "
-                            f"{_shac_steps()}) (default: td3)")
+                            "agents.shac; its --steps count every env of an agent: "
+                            f"{_shac_steps()[1]}, {2 * _shac_steps()[1]}, ... "
+                            f"{_shac_steps()[2]}, then multiples of "
+                            f"{_shac_steps()[2]}; default {_shac_steps()[0]}) "
+                            "(default: td3)")
     _where(train, "runs/train-CUES-YYYYmmdd-HHMMSS")
 
 

@@ -46,9 +46,12 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
 
 
 #: The study's SHAC settings beyond agents.SHACConfig's defaults (Xu et al.
-#: 2022's): 32 envs per agent, 100 forward steps (one episode) to stagger them;
-#: measured in agents/README.md, "SHAC against TD3".
-STUDY_SHAC = {"num_envs": 32, "stagger_steps": 100}
+#: 2022's), measured in agents/README.md ("SHAC: tuning"): 16 envs per agent,
+#: 100 forward steps (one episode) to stagger them, break margins softened by
+#: 0.3 of glider_jax.smooth_breaks' scales (1.0 held every run near 5,700
+#: J/kg), step sizes falling linearly to a tenth, action noise 0.1.
+STUDY_SHAC = {"num_envs": 16, "stagger_steps": 100, "survival_scale": 0.3,
+              "lr_final_fraction": 0.1, "action_noise": 0.1}
 
 
 def shac_config(spec: StudySpec) -> agents.SHACConfig:
