@@ -82,6 +82,7 @@ class Value(nn.Module):
 
 
 def _rate(lr, fraction: float | None, updates: int):
+    """Adam's step size: constant, or falling linearly to lr x fraction."""
     if fraction is None:
         return lr
     return optax.linear_schedule(lr, lr * fraction, max(updates, 1))
@@ -371,6 +372,8 @@ def _summarise(m: Metrics) -> Metrics:
 
 
 def _prepare(config: SHACConfig, env: Env, env_params: Any):
+    """(init(key), blocks(state, n)) after the checks; a block is a metrics row
+    of log_interval / (num_envs x horizon) windows."""
     validate_shac_config(config, env, env_params)
     ctx = Ctx(config, env, env_params)
     per_row = config.log_interval // config.window_steps

@@ -134,6 +134,7 @@ def _fail(name: str, value: Any, allowed: str) -> None:
 
 
 def _check_numeric(config: SHACConfig) -> None:
+    """Every concrete numeric leaf (elementwise for arrays) within _RANGES."""
     for name, (lo, hi, lo_in, hi_in) in _RANGES.items():
         value = getattr(config, name)
         if isinstance(value, jax.core.Tracer):
@@ -154,6 +155,7 @@ def _check_int(name: str, value: Any, lo: int) -> None:
 
 
 def _check_sizes(c: SHACConfig) -> None:
+    """Counts are positive integers and the windows tile rows, rows the run."""
     for name in ("num_envs", "horizon", "critic_epochs", "critic_minibatches",
                  "total_steps", "log_interval"):
         _check_int(name, getattr(c, name), 1)
@@ -170,6 +172,7 @@ def _check_sizes(c: SHACConfig) -> None:
 
 
 def _check_static(c: SHACConfig) -> None:
+    """The static fields: sizes, schedule, critic kind, flags, widths."""
     _check_sizes(c)
     fraction = c.lr_final_fraction
     if fraction is not None and (isinstance(fraction, bool) or not isinstance(

@@ -102,6 +102,7 @@ def eight_start_means(spec, policy) -> list[float]:
 
 
 def _gradient_stats(metrics) -> dict:
+    """SHAC's gradient statistics over a chunk's rows and seeds ({} for TD3)."""
     import numpy as np
 
     if "grad_norm" not in metrics:
@@ -159,6 +160,7 @@ def time_to_bar(result: dict, bar: float) -> tuple[float, int] | None:
 
 
 def print_table(results: list[dict]) -> None:
+    """The markdown tables of agents/README.md (SHAC against TD3)."""
     import numpy as np
 
     print("\n| cues | learner | env steps per agent | train s | median / best / "
