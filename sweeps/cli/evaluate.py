@@ -13,7 +13,7 @@ from sweeps.distributed import is_main
 from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
 from sweeps.stages import robust
 from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
-from sweeps.stages.train import td3_config
+from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import write_csv
 from sweeps.storage.rundir import UsageError
@@ -96,7 +96,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     if not args.out.parent.is_dir():
         raise UsageError(f"--out {args.out}: folder {args.out.parent} does not "
                          "exist; allowed: a new file in an existing folder")
-    policy, table, spec = load_policies(_folder(args.checkpoint), td3_config)
+    policy, table, spec = load_policies(_folder(args.checkpoint), learner_config)
     batch = RolloutBatch()
     key = None if condition is None else robust.condition_key(0, condition.name)
     for a, agent in enumerate(table):
