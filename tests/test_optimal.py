@@ -87,6 +87,7 @@ def test_gradient_matches_central_differences(x64):
 POOR_INIT_MARGIN = 100.0
 
 
+@pytest.mark.slow  # 20 s; keeps the default suite under 10 min
 def test_optimum_beats_a_poor_initialisation():
     """From 20 m east of the updraft's axis, heading north, wings level at zero
     pitch for 20 s: the only initialisation (restarts = 1, so no generated

@@ -40,7 +40,7 @@ def _direction(tree, key):
                               for k, x in zip(keys, leaves, strict=True)])
 
 
-@pytest.mark.parametrize("noise", [0.0, 0.3])
+@pytest.mark.parametrize("noise", [0.0, pytest.param(0.3, marks=pytest.mark.slow)])
 def test_window_gradient_matches_central_differences(x64, noise):
     """d loss / d actor params along a random direction, by jax.grad through the
     window (env dynamics, smooth survival, critic bootstrap) and by central

@@ -109,6 +109,7 @@ def test_evaluate_command_writes_the_same_tidy_csv(tiny_run, tmp_path):
                                        rel=1e-5, abs=0.02)
 
 
+@pytest.mark.slow  # 16 s; keeps the default suite under 10 min
 def test_evaluate_flies_in_an_s5_condition(tiny_run, tmp_path):
     """--air gedeon: rows labelled with the condition, R equal to agents.evaluate
     in S5's Gedeon thermal (w0 8 m/s, R 50 m) from the same start."""
@@ -218,12 +219,16 @@ def test_rollouts_compile_once_across_stages(tiny_run):
     from sweeps.stages.fly import RolloutBatch, fly
 
     policy, table, spec = load_policies(tiny_run / "agents", td3_config)
+    compiled = batched_rollouts(flight_env(spec), 100, True)
+    before = compiled._cache_size()  # the stages' (and other tests' fields) so far
+    sizes = []
     for n in (3, 5):
         batch = RolloutBatch()
         for a in range(n):
             batch.add(a % len(table), eval_params(EVAL_STARTS[a % 8], ()))
         fly(policy, batch, jax.random.PRNGKey(n), env=flight_env(spec))
-    assert batched_rollouts(flight_env(spec), 100, True)._cache_size() == 1
+        sizes.append(compiled._cache_size())
+    assert sizes[0] == sizes[1] <= before + 1
 
 
 def test_every_figure_is_written_and_strips_put_the_baseline_first(tiny_run):

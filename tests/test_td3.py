@@ -90,6 +90,7 @@ def test_vmap_over_keys_matches_individual_runs(chunked_and_single):
     assert not np.allclose(batched.buffer.obs[0], batched.buffer.obs[1])
 
 
+@pytest.mark.slow  # 12 s; keeps the default suite under 10 min
 def test_vmap_over_hyperparameters_matches_individual_runs():
     cfgs = [tiny_config(total_steps=200, learning_rate=lr, tau=t)
             for lr, t in ((1e-3, 0.01), (3e-4, 0.005))]
