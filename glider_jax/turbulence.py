@@ -132,7 +132,7 @@ _HALF_PI = (*_HALF_PI, float(np.pi / 2 - _HALF_PI[0] - _HALF_PI[1]))
 def sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(sin x, cos x) by quarter-turn reduction and Taylor polynomials of degree
     11 and 10 on [-pi/4, pi/4]; within 1e-6 of the exact values for |x| < 1e4
-    (tests/test_turbulence.py). About 7 times faster than jnp.sin plus jnp.cos
+    (tests/test_turbulence.py). 5-6 times faster than jnp.sin plus jnp.cos
     on a CPU, and the field's cost is almost all sines (benchmarks/turbulence.py).
     Smooth within each quadrant; its derivative is the polynomials'."""
     q = jnp.round(x * (2.0 / np.pi))
