@@ -21,6 +21,7 @@ import numpy as np
 from flax import struct
 
 from agents.contract import Env, has_critic_observation
+from agents.validate import space_dim
 
 
 def _static(default: Any) -> Any:
@@ -190,13 +191,6 @@ def _check_static(c: SHACConfig) -> None:
             _fail(name, sizes, "a tuple of positive integers")
 
 
-def _space_dim(space: Any, what: str) -> int:
-    shape = tuple(space.shape)
-    if len(shape) != 1:
-        raise ValueError(f"env {what} shape {shape} must be one-dimensional")
-    return int(shape[0])
-
-
 def validate_shac_config(config: SHACConfig, env: Env | None = None,
                          env_params: Any = None) -> None:
     """Raise ValueError naming the field, its value and the allowed range.
@@ -213,8 +207,8 @@ def validate_shac_config(config: SHACConfig, env: Env | None = None,
     if env is None:
         return
     params = env.default_params if env_params is None else env_params
-    obs_dim = _space_dim(env.observation_space(params), "observation_space")
-    act_dim = _space_dim(env.action_space(params), "action_space")
+    obs_dim = space_dim(env.observation_space(params), "observation_space")
+    act_dim = space_dim(env.action_space(params), "action_space")
     if config.obs_dim is not None and config.obs_dim != obs_dim:
         _fail("obs_dim", config.obs_dim, f"{obs_dim} (the env's) or None")
     if config.action_dim is not None and config.action_dim != act_dim:

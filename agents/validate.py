@@ -91,7 +91,8 @@ def _check_static(c: TD3Config) -> None:
             _fail(name, sizes, "a tuple of positive integers")
 
 
-def _space_dim(space: Any, what: str) -> int:
+def space_dim(space: Any, what: str) -> int:
+    """The size of a one-dimensional space (TD3's and SHAC's checks)."""
     shape = tuple(space.shape)
     if len(shape) != 1:
         raise ValueError(f"env {what} shape {shape} must be one-dimensional")
@@ -114,8 +115,8 @@ def validate_config(config: TD3Config, env: Env | None = None,
     if env is None:
         return
     params = env.default_params if env_params is None else env_params
-    obs_dim = _space_dim(env.observation_space(params), "observation_space")
-    act_dim = _space_dim(env.action_space(params), "action_space")
+    obs_dim = space_dim(env.observation_space(params), "observation_space")
+    act_dim = space_dim(env.action_space(params), "action_space")
     if config.obs_dim is not None and config.obs_dim != obs_dim:
         _fail("obs_dim", config.obs_dim,
               f"{obs_dim} (env.observation_space shape ({obs_dim},)) or None")
@@ -128,7 +129,7 @@ def validate_config(config: TD3Config, env: Env | None = None,
                   f"'symmetric' for {type(env).__name__}, which has no "
                   "critic_observation / critic_observation_space; 'privileged' "
                   "needs an env with both (agents/contract.py PrivilegedEnv)")
-        _space_dim(env.critic_observation_space(params), "critic_observation_space")
+        space_dim(env.critic_observation_space(params), "critic_observation_space")
 
 
 def validate_chunk_steps(config: TD3Config, chunk_steps: int) -> None:
