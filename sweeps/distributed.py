@@ -27,6 +27,7 @@ import jax
 import numpy as np
 
 from glider_jax.sharding import dividing_mesh, force_host_device_count
+from sweeps.errors import UsageError
 
 AGENT_AXIS = "agents"
 
@@ -59,10 +60,7 @@ def add_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _usage(message: str) -> Exception:
-    """The CLI's UsageError (one line, exit status 2); imported here, as the
-    storage modules import this one."""
-    from sweeps.storage.rundir import UsageError
-
+    """The CLI's UsageError (one line, exit status 2)."""
     return UsageError(message)
 
 

@@ -20,7 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from sweeps.storage.rundir import UsageError
+from sweeps.errors import UsageError
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import jax
 
+from sweeps.errors import UsageError
 from sweeps.spec import EVAL_STARTS, cue_label, flight_env
-from sweeps.storage.rundir import UsageError, read_json
+from sweeps.storage.rundir import read_json
 
 AGENTS = "agents"
 

@@ -10,13 +10,13 @@ import numpy as np
 
 from glider_jax import CUE_NAMES, GaussianUpdraft
 from sweeps.distributed import is_main
+from sweeps.errors import UsageError
 from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
 from sweeps.stages import robust
 from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
 from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import write_csv
-from sweeps.storage.rundir import UsageError
 
 UPDRAFT_FIELDS = ("w0", "x_c", "y_c", "spread")
 

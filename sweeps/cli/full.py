@@ -8,8 +8,9 @@ import time
 from pathlib import Path
 
 from sweeps.distributed import is_main
+from sweeps.errors import UsageError
 from sweeps.spec import FULL_PRESETS, StudySpec, preset
-from sweeps.storage.rundir import MANIFEST, RunDir, UsageError
+from sweeps.storage.rundir import MANIFEST, RunDir
 
 COMMAND = "full"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from sweeps.storage.rundir import UsageError
+from sweeps.errors import UsageError
 
 
 def cmd_optimum(args: argparse.Namespace) -> None:

@@ -9,8 +9,9 @@ import time
 from pathlib import Path
 
 from sweeps.distributed import is_main
+from sweeps.errors import UsageError
 from sweeps.spec import StudySpec, preset
-from sweeps.storage.rundir import MANIFEST, RunDir, UsageError
+from sweeps.storage.rundir import MANIFEST, RunDir
 from sweeps.study import run_paper
 
 

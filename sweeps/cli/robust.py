@@ -12,13 +12,14 @@ import numpy as np
 
 from sweeps.analysis import robust as analysis
 from sweeps.distributed import is_main, sync
+from sweeps.errors import UsageError
 from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, flight_env
 from sweeps.stages import robust
 from sweeps.stages.train import learner_config
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.policies import load_policies, read_agents
 from sweeps.storage.results import read_csv, write_csv, write_json
-from sweeps.storage.rundir import RunDir, UsageError
+from sweeps.storage.rundir import RunDir
 
 COMMAND = "robust"
 CONDITIONS = "conditions"

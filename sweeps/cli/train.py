@@ -11,6 +11,7 @@ from pathlib import Path
 import agents
 from glider_jax import CUE_NAMES
 from sweeps.distributed import is_main
+from sweeps.errors import UsageError
 from sweeps.spec import (
     S0_TRAIN_START,
     SHAC_CHUNK_STEPS,
@@ -21,7 +22,7 @@ from sweeps.spec import (
     preset,
 )
 from sweeps.stages.train import learner_config
-from sweeps.storage.rundir import MANIFEST, RunDir, UsageError
+from sweeps.storage.rundir import MANIFEST, RunDir
 from sweeps.study import run_train
 
 COMMAND = "train"

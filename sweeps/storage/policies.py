@@ -18,9 +18,10 @@ import orbax.checkpoint as ocp
 import agents
 from agents.checkpoint import abstract_state
 from sweeps.distributed import is_main, sync
+from sweeps.errors import UsageError
 from sweeps.spec import AgentSpec, StudySpec, flight_env
 from sweeps.storage.atomic import atomic_write_text, collective_path
-from sweeps.storage.rundir import UsageError, read_json
+from sweeps.storage.rundir import read_json
 
 META = "agents.json"
 

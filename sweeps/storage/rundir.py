@@ -16,13 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from sweeps.distributed import is_main, sync
+from sweeps.errors import UsageError
 from sweeps.storage.atomic import atomic_write_text
 
 MANIFEST = "manifest.json"
-
-
-class UsageError(ValueError):
-    """A bad command line or a run folder that cannot be used (exit status 2)."""
 
 
 #: The manifest's fields a resumed run reads, and their JSON types.
