@@ -7,13 +7,18 @@ from collections import defaultdict
 import numpy as np
 
 from glider_jax import CUE_NAMES
-from sweeps.analysis.intervals import mean_interval, ranked_intervals
+from sweeps.analysis.intervals import (
+    BOOTSTRAP_SEED,
+    group_seed,
+    mean_interval,
+    ranked_intervals,
+)
 from sweeps.spec import EVAL_STARTS, cue_label, s3_pairs
 
 N_STARTS = len(EVAL_STARTS)
 MASKING_STAGES = ("S1", "S2", "S3")
 #: The bootstrap's seed for the S4 intervals (every draw from an explicit seed).
-INTERVAL_SEED = 0
+INTERVAL_SEED = BOOTSTRAP_SEED
 
 
 def _per_start(rows, reduce) -> dict[str, np.ndarray]:
@@ -89,7 +94,8 @@ def s4_groups(rows: list[dict]) -> dict[tuple[str, tuple], dict]:
     for key, members in groups.items():
         best = max(members, key=lambda m: _validation_rank(m["row"]))
         means = np.array([np.nanmean(m["R"]) for m in members])
-        mean, low, high = mean_interval(means, INTERVAL_SEED)
+        mean, low, high = mean_interval(
+            means, group_seed(INTERVAL_SEED, f"{key[0]} from {key[1]}"))
         out[key] = {"best_mean": float(np.nanmean(best["R"])), "best_R": best["R"],
                     "seed_means": means, "best_agent": best["row"]["agent"],
                     "seeds_mean": mean, "seeds_low": low, "seeds_high": high}

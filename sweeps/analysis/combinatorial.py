@@ -11,14 +11,16 @@ import numpy as np
 
 from glider_jax import CUE_NAMES
 from sweeps.analysis.intervals import (
+    BOOTSTRAP_SEED,
+    group_seed,
     mean_interval,
     rank_probabilities,
     ranked_intervals,
 )
 from sweeps.spec import S4_COMBOS, cue_label, full_cue_sets
 
-#: The bootstrap's seed for every B1 interval and probability.
-SEED = 0
+#: The bootstrap's seed for every B1 interval and probability (the run's one).
+SEED = BOOTSTRAP_SEED
 N_CUES = len(CUE_NAMES)
 
 
@@ -91,11 +93,11 @@ def leave_one_out(means: dict[str, np.ndarray]) -> list[dict]:
     cue whose loss costs most first), with the loss against all 12 (J/kg)."""
     everything = float(np.mean(means["all"])) if "all" in means else np.nan
     out = []
-    for k, cue in enumerate(CUE_NAMES):
+    for cue in CUE_NAMES:
         label = set_label(set(CUE_NAMES) - {cue})
         if label not in means:
             continue
-        mean, low, high = mean_interval(means[label], SEED + k)
+        mean, low, high = mean_interval(means[label], group_seed(SEED, label))
         out.append({"cue": cue, "mean": mean, "low": low, "high": high,
                     "loss": everything - mean})
     return sorted(out, key=lambda r: r["mean"])

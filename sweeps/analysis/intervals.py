@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+import zlib
 from statistics import NormalDist
 
 import numpy as np
@@ -50,6 +51,17 @@ def expanded_tail(n: int, level: float = 0.95) -> float:
     return NormalDist().cdf(-math.sqrt(n / (n - 1)) * t)
 
 
+#: The bootstrap's seed of every interval and probability a run's analysis gives.
+BOOTSTRAP_SEED = 0
+
+
+def group_seed(seed: int, name: str) -> int:
+    """The resampling seed of the group called ``name``: the same for one set of
+    agents in every table of a run, whatever else the table ranks (a stable hash
+    of the name, not its position)."""
+    return seed + zlib.crc32(name.encode())
+
+
 def bootstrap_means(values, seed: int, resamples: int = RESAMPLES) -> np.ndarray:
     """Means of ``resamples`` resamples (with replacement) of values (n,)."""
     values = np.asarray(values, np.float64)
@@ -80,8 +92,9 @@ def ranked_intervals(groups: dict[str, np.ndarray], seed: int,
     None for the last and where an interval is undefined, fewer than 2 values)."""
     rows = [{"group": g, "n": int(np.isfinite(np.asarray(v, float)).sum()),
              **dict(zip(("mean", "low", "high"),
-                        mean_interval(v, seed + i, level), strict=True))}
-            for i, (g, v) in enumerate(groups.items())]
+                        mean_interval(v, group_seed(seed, g), level),
+                        strict=True))}
+            for g, v in groups.items()]
     rows.sort(key=lambda r: -r["mean"])
     for above, below in zip(rows, rows[1:], strict=False):
         defined = math.isfinite(above["low"]) and math.isfinite(below["high"])
@@ -98,8 +111,8 @@ def rank_probabilities(groups: dict[str, np.ndarray], seed: int,
     resampling every group's agents independently ``resamples`` times."""
     names = list(groups)
     draws = np.stack([bootstrap_means(np.asarray(groups[g], float)[
-        np.isfinite(np.asarray(groups[g], float))], seed + i, resamples)
-        for i, g in enumerate(names)])
+        np.isfinite(np.asarray(groups[g], float))], group_seed(seed, g), resamples)
+        for g in names])
     order = np.argsort(-draws, axis=0, kind="stable")  # (rank, resample) -> group
     counts = np.stack([np.bincount(order[k], minlength=len(names))
                        for k in range(len(names))], axis=1)
