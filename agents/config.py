@@ -90,15 +90,13 @@ class TD3Config:
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (array leaves become nested lists).
 
-        Fields added after configs were first saved are left out while they hold
-        the value that reproduces the old behaviour (``_ADDED_LATER``), so saved
-        configs, fingerprints and the checks on them stay valid.
+        Every field is written; a reader of configs saved before some fields
+        existed fills them in (sweeps.storage.schema.migrate_config for a run
+        folder).
         """
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in _ADDED_LATER and v == _ADDED_LATER[f.name]:
-                continue
             if isinstance(v, jax.core.Tracer):
                 v = "<traced>"
             elif isinstance(v, tuple):
@@ -111,11 +109,6 @@ class TD3Config:
     def fingerprint(self) -> str:
         """A canonical JSON string identifying this configuration."""
         return json.dumps(self.to_dict(), sort_keys=True)
-
-
-#: Fields added later -> the value every config saved before them had.
-_ADDED_LATER: dict[str, Any] = {"critic": "symmetric", "lr_final_fraction": None,
-                                 "update_every": 1}
 
 
 def stack_configs(configs: list[TD3Config]) -> TD3Config:

@@ -242,7 +242,6 @@ class StudySpec:
         """Inverse of to_dict (JSON lists back to tuples); ValueError naming the
         field when one is missing, unknown or of the wrong kind."""
         _check_fields(d)
-        d = {**_OPTIONAL_FIELDS, **d}
         tuples = {"hidden": tuple(d["hidden"]),
                   "s4_combos": tuple(tuple(c) for c in d["s4_combos"]),
                   "s4_train_starts": tuple(tuple(s) for s in d["s4_train_starts"]),
@@ -327,23 +326,13 @@ FULL_PRESETS: dict[str, StudySpec] = {
 }
 
 
-#: Fields a saved spec may lack (added after the first runs), and the value the
-#: runs that lacked them used.
-_OPTIONAL_FIELDS: dict[str, object] = {"eval_starts": list(range(len(EVAL_STARTS))),
-                                       "critic": "symmetric", "air": "paper",
-                                       "update_every": 1, "buffer_size": 100_000,
-                                       "group": "S4", "memory_frames": 0,
-                                       "validation_headings": 8,
-                                       "learner": "td3"}
-LEGACY_DEFAULTS = _OPTIONAL_FIELDS
-
-
 def _check_fields(d: dict) -> None:
-    """Every field of StudySpec present (but _OPTIONAL_FIELDS), none unknown, each
-    of a JSON kind some preset has for it (lists for tuples, numbers, null)."""
+    """Every field of StudySpec present, none unknown, each of a JSON kind some
+    preset has for it (lists for tuples, numbers, null). A spec from an older run
+    folder is migrated first (sweeps.storage.schema.migrate_spec)."""
     names = [f.name for f in dataclasses.fields(StudySpec)]
     for name in names:
-        if name not in d and name not in _OPTIONAL_FIELDS:
+        if name not in d:
             raise ValueError(f"spec field {name!r} is missing; allowed: the fields "
                              "StudySpec.to_dict() writes")
     unknown = [k for k in d if k not in names]
@@ -351,8 +340,6 @@ def _check_fields(d: dict) -> None:
         raise ValueError(f"spec field {unknown[0]!r} is unknown; allowed: "
                          f"{', '.join(names)}")
     for name in names:
-        if name not in d:
-            continue
         kinds = {_kind(getattr(p, name))
                  for p in (*PRESETS.values(), *FULL_PRESETS.values())}
         if _kind(d[name]) not in kinds and not (

@@ -17,7 +17,6 @@ and all meet at a barrier after each stage.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -31,15 +30,25 @@ from sweeps.spec import EVAL_STARTS, StudySpec, flight_env
 from sweeps.stages import select
 from sweeps.stages.fly import fly, merge, rows, trajectories
 from sweeps.stages.mask import candidate_table, masking_flights, own_flights
-from sweeps.stages.optimum import CSV_NAME, run_optimum
+from sweeps.stages.optimum import run_optimum
 from sweeps.stages.pilot import pilot_flights
 from sweeps.stages.train import BatchTrainer, learner_config, train_all
 from sweeps.storage.policies import load_policies, read_selection, save_policies
-from sweeps.storage.results import write_csv, write_json, write_npz
+from sweeps.storage.results import write_csv, write_json
 from sweeps.storage.rundir import RunDir
+from sweeps.storage.schema import (
+    AGENT_TABLE,
+    AGENTS,
+    OPTIMUM,
+    OPTIMUM_CSV,
+    RESULTS_CSV,
+    RESULTS_JSON,
+    TRAJECTORIES,
+    Flights,
+    Results,
+    Trajectories,
+)
 
-AGENTS = "agents"
-OPTIMUM = "optimum"
 #: The all-cue agent's flights from these evaluation starts, animated in figures/.
 ANIMATION = "flight_all_cue_agent.gif"
 ANIMATION_STARTS = (0, 4)
@@ -48,9 +57,9 @@ ANIMATION_STRIDE = 2  # every 2nd 1 s step: about 50 frames, a few hundred KB
 
 def record_devices(run: RunDir) -> None:
     """The devices (and processes) the run computes on, in its manifest."""
-    run.manifest["devices"] = [str(d) for d in jax.devices()]
+    run.manifest.devices = [str(d) for d in jax.devices()]
     if is_multiprocess():
-        run.manifest["processes"] = jax.process_count()
+        run.manifest.processes = jax.process_count()
     run.save()
 
 
@@ -100,7 +109,7 @@ def train_stage(run: RunDir, spec: StudySpec, on_chunk) -> None:
 
     state, first = train_all(trainer, run.path, on_chunk=on_chunk,
                              snapshot=snapshot)
-    if not (run.path / AGENTS / "agents.json").is_file():
+    if not (run.path / AGENTS / AGENT_TABLE).is_file():
         kept, chunk, val_r = select.kept_policies(run.path, trainer.n_chunks, state)
         save_policies(run.path / AGENTS, kept, spec, trainer.table, trainer.config,
                       selection={"kept_chunk": chunk.tolist(),
@@ -133,23 +142,22 @@ def _evaluate(run: RunDir, spec: StudySpec) -> None:
     masked = merge(*masked)
     flown_masked = fly(policy, masked, jax.random.fold_in(key, 1), env=env,
                        label="S1-S3")
-    pilot_rows, pilot_traj = pilot_flights(starts, jax.random.fold_in(key, 2))  # B3
+    pilot_rows, pilot = pilot_flights(starts, jax.random.fold_in(key, 2))  # B3
     all_rows = (own_rows
                 + select.with_selection(rows(masked, flown_masked, table), chosen)
                 + pilot_rows)
-    write_csv(run.path / "results.csv", all_rows, overwrite=True)
+    write_csv(run.path / RESULTS_CSV, all_rows, overwrite=True)
     s4 = _picks(own_rows, "S4")
-    write_npz(run.path / "trajectories.npz", candidates=candidates,
-              candidates_agent=np.array(list(seeds_candidates)),
-              candidates_by_agent=np.stack(list(seeds_candidates.values())),
-              reference_start=np.asarray(starts),
-              **{f"reference_{k}": v for k, v in reference.items()},
-              **{f"s4_{k}": v for k, v in trajectories(flown_own, s4).items()},
-              s4_agent=np.array([r["agent"] for r in own_rows
-                                 if r["stage"] == "S4"]), **pilot_traj)
-    write_json(run.path / "results.json",
-               {"rows": all_rows, "best_s0_agent": best,
-                "summary": aggregate.summaries(all_rows)})
+    Trajectories(
+        reference=Flights.of(reference), reference_start=np.asarray(starts),
+        s4=Flights.of(trajectories(flown_own, s4)),
+        s4_agent=np.array([r["agent"] for r in own_rows if r["stage"] == "S4"]),
+        b3=pilot, b3_start=np.asarray(starts), candidates=candidates,
+        candidates_agent=np.array(list(seeds_candidates)),
+        candidates_by_agent=np.stack(list(seeds_candidates.values())),
+    ).save(run.path / TRAJECTORIES)
+    results = Results(all_rows, best, aggregate.summaries(all_rows))
+    write_json(run.path / RESULTS_JSON, results.to_json_obj())
 
 
 def _picks(own_rows: list[dict], stage: str, agent: int | None = None) -> np.ndarray:
@@ -161,7 +169,7 @@ def _picks(own_rows: list[dict], stage: str, agent: int | None = None) -> np.nda
 def optimum_stage(run: RunDir, spec: StudySpec) -> None:
     """B2: the reachable bound from each evaluation start (run/optimum/)."""
     folder = run.path / OPTIMUM
-    if (folder / CSV_NAME).is_file():  # written by an attempt killed after it
+    if (folder / OPTIMUM_CSV).is_file():  # written by an attempt killed after it
         return
     run_optimum(folder, restarts=spec.optimum_restarts,
                 iterations=spec.optimum_iterations,
@@ -178,7 +186,7 @@ def _animation(run: RunDir, spec: StudySpec) -> None:
     if out.is_file():  # written by an attempt killed after it
         return
     policy, table, _ = load_policies(run.path / AGENTS, learner_config)
-    best = json.loads((run.path / "results.json").read_text())["best_s0_agent"]
+    best = Results.read(run.path).best_s0_agent
     starts = [s for s in ANIMATION_STARTS if s in spec.eval_starts]
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 20_000)
     flights, updraft = animation.fly_agent(policy, table, best, starts, key,

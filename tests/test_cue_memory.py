@@ -133,17 +133,22 @@ def test_equal_wrappers_hash_alike():
 
 def test_study_spec_memory_field():
     """StudySpec.memory_frames: range-checked with the field named; a spec saved
-    before the field reads as memoryless (0), so older runs still load; the
+    before the field (schema 1) reads as memoryless (0) through the run folder's
+    migration, so older runs still load; the
     flight env of a spec has the spec's memory."""
     from sweeps.spec import PRESETS, StudySpec, flight_env
+    from sweeps.storage.schema import migrate_spec
 
     spec = PRESETS["tiny"]
     with pytest.raises(ValueError, match="memory_frames = 17 is out of range"):
         StudySpec(**{**spec.__dict__, "memory_frames": 17})
     old = spec.to_dict()
     del old["memory_frames"]
-    assert StudySpec.from_dict(old).memory_frames == 0
-    assert flight_env(StudySpec.from_dict(old)) == SoaringEnv()
+    with pytest.raises(ValueError, match="'memory_frames' is missing"):
+        StudySpec.from_dict(old)  # today's specs are whole
+    legacy = StudySpec.from_dict(migrate_spec(old, version=1))
+    assert legacy.memory_frames == 0
+    assert flight_env(legacy) == SoaringEnv()
     env = flight_env(spec)
     assert env == CueMemory(SoaringEnv(), frames=spec.memory_frames,
                             last_action=False)

@@ -17,6 +17,7 @@ from sweeps.analysis import combinatorial_figures as figs
 from sweeps.analysis.intervals import probability_best, rank_probabilities
 from sweeps.spec import FULL_PRESETS, full_cue_sets
 from sweeps.stages.train import padded_size
+from sweeps.storage.schema import read_summary
 
 
 def test_the_91_sets_are_the_singles_pairs_leave_one_outs_and_all():
@@ -153,7 +154,7 @@ def test_heat_map_cells_match_results_csv(full_tiny, tmp_path):
     means = _csv_means(full_tiny / "results.csv")
     want = np.array([[means[frozenset({a, b})] for b in CUE_NAMES]
                      for a in CUE_NAMES])
-    summary = figs.read_summary(full_tiny)
+    summary = read_summary(full_tiny)
     drawn = figs.fig_pairs(np.asarray(summary["pair_matrix"], float), tmp_path)
     np.testing.assert_allclose(np.asarray(drawn), want, rtol=1e-9)
     loo = {r["cue"]: r["mean"] for r in summary["leave_one_out"]}

@@ -3,7 +3,6 @@ cue adds, leave-one-out and the top 15. Each says what a cell, bar or line is.""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import matplotlib
@@ -15,12 +14,17 @@ import numpy as np  # noqa: E402
 from glider_jax import CUE_NAMES  # noqa: E402
 from sweeps.analysis import combinatorial as b1  # noqa: E402
 from sweeps.analysis import paper_numbers as paper  # noqa: E402
-from sweeps.analysis.figures import FIGURES, _save  # noqa: E402
+from sweeps.analysis.figures import _save  # noqa: E402
 from sweeps.analysis.report import optimum_by_start  # noqa: E402
 from sweeps.spec import S4_COMBOS  # noqa: E402
 from sweeps.storage.results import read_csv, write_json  # noqa: E402
+from sweeps.storage.schema import (  # noqa: E402
+    FIGURES,
+    RESULTS_CSV,
+    SUMMARY,
+    Manifest,
+)
 
-SUMMARY = "summary.json"
 HEATMAP = "b1_pairs_heatmap.png"
 GAINS = "b1_cue_gains.png"
 LEAVE_ONE_OUT = "b1_leave_one_out.png"
@@ -147,10 +151,10 @@ def make_all(run_path: Path) -> list[Path]:
     """summary.json and every B1 figure into run_path/figures/."""
     folder = run_path / FIGURES
     folder.mkdir(exist_ok=True)
-    rows = read_csv(run_path / "results.csv")
+    rows = read_csv(run_path / RESULTS_CSV)
     optimum = float(np.nanmean(optimum_by_start(run_path)))
     summary = b1.summary(rows, optimum)
-    spec = json.loads((run_path / "manifest.json").read_text())["spec"]
+    spec = Manifest.read(run_path).spec
     summary.update(train_starts=len(spec["s4_train_starts"]), seeds=spec["s4_seeds"])
     write_json(run_path / SUMMARY, summary)
     who = agents_text(summary)
@@ -161,6 +165,3 @@ def make_all(run_path: Path) -> list[Path]:
     fig_top(summary["ranking"], optimum, folder, who)
     return [folder / n for n in (HEATMAP, GAINS, LEAVE_ONE_OUT, TOP)]
 
-
-def read_summary(run_path: Path) -> dict:
-    return json.loads((run_path / SUMMARY).read_text())

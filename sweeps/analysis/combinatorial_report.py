@@ -4,7 +4,6 @@ tables with 95 % bootstrap intervals (analysis.combinatorial)."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -14,10 +13,10 @@ from glider_jax import CUE_NAMES
 from sweeps.analysis import combinatorial_figures as figs
 from sweeps.analysis import paper_numbers as paper
 from sweeps.analysis.combinatorial import set_label
+from sweeps.analysis.provenance import provenance_lines
 from sweeps.analysis.report import STAGE_ORDER, _stage_times, seconds
 from sweeps.storage.atomic import atomic_write_text
-
-REPORT = "report.md"
+from sweeps.storage.schema import REPORT, Manifest, read_summary
 
 
 def _interval(r: dict) -> str:
@@ -104,8 +103,14 @@ def _gains(s: dict) -> list[str]:
             f"{per_cue}."]
 
 
-def _throughput(manifest: dict, spec: dict, n_agents: int) -> list[str]:
-    times = manifest.get("stage_seconds", {})
+def _memory(frames: int) -> str:
+    """The actors' memory, in words (StudySpec.memory_frames)."""
+    return ("memoryless actors (the present observation only)" if frames == 0
+            else f"actors that see {frames} past frames beside the present")
+
+
+def _throughput(manifest: Manifest, spec: dict, n_agents: int) -> list[str]:
+    times = manifest.stage_seconds
     lines = _stage_times(times)
     if "train" in times:
         rate = n_agents * spec["total_steps"] / times["train"]
@@ -115,7 +120,7 @@ def _throughput(manifest: dict, spec: dict, n_agents: int) -> list[str]:
                   f"Training: {n_agents} agents x {spec['total_steps']:,} steps "
                   f"in {times['train']:,.0f} s: {rate:,.0f} agent-steps/s "
                   "(validation flights and checkpoints included), on "
-                  f"{', '.join(manifest.get('devices', []))}."]
+                  f"{', '.join(manifest.devices or [])}."]
     return lines
 
 
@@ -130,9 +135,9 @@ def _preview(spec: dict) -> list[str]:
 
 def write_report(run_path: Path, out: Path | None = None) -> Path:
     """report.md from results.csv's summary (figures/ and summary.json first)."""
-    s = figs.read_summary(run_path)
-    manifest = json.loads((run_path / "manifest.json").read_text())
-    spec = manifest["spec"]
+    s = read_summary(run_path)
+    manifest = Manifest.read(run_path)
+    spec = manifest.spec
     n_agents = sum(s["n_agents"].values())
     per_set = max(s["n_agents"].values())
     lines = [
@@ -140,12 +145,15 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
         f"Preset {spec['preset']}: {len(s['n_agents'])} cue sets x {per_set} agents "
         f"({len(spec['s4_train_starts'])} training starts x {spec['s4_seeds']} "
         f"seeds), {spec['total_steps']:,} steps each, a critic update every "
-        f"{spec['update_every']} s, critic {spec['critic']}; each agent's best "
-        "validated snapshot flown from the evaluation starts "
+        f"{spec['update_every']} s, critic {spec['critic']}, "
+        f"{_memory(spec['memory_frames'])}, a replay buffer of "
+        f"{spec['buffer_size']:,} transitions, {spec['validation_headings']} "
+        "validation headings; each agent's best validated snapshot flown from the "
+        "evaluation starts "
         f"{', '.join(str(k) for k in spec['eval_starts'])}. Mean R: over a set's "
         "agents of each agent's mean over the starts. Intervals: 95 % expanded "
         "percentile bootstrap over the agents (docs/study.md, B1).", "",
-        *_preview(spec),
+        *_preview(spec), *provenance_lines(manifest), "",
         "## The best pair", "", *_answer(s), "",
         "## The paper's S4 conclusions", "", *_paper_s4(s), "",
         f"## The top {figs.TOP_N} of the {len(s['n_agents'])} sets", "",

@@ -7,7 +7,6 @@ evaluation start (START_COLOURS, paper Fig. 6; docs/study.md, Starts).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import matplotlib
@@ -20,8 +19,18 @@ from glider_jax import GaussianUpdraft  # noqa: E402
 from sweeps.analysis import paper_numbers as paper  # noqa: E402
 from sweeps.spec import EVAL_STARTS, cue_label  # noqa: E402
 from sweeps.storage.checkpoints import load_metrics  # noqa: E402
+from sweeps.storage.schema import (  # noqa: E402
+    AGENTS,
+    FIGURES,
+    OPTIMUM,
+    OPTIMUM_TRAJECTORIES,
+    TRAJECTORIES,
+    Flights,
+    Results,
+    Trajectories,
+    read_agent_table,
+)
 
-FIGURES = "figures"
 #: One colour per evaluation start (index into EVAL_STARTS).
 START_COLOURS = tuple(plt.get_cmap("tab10").colors[:len(EVAL_STARTS)])
 #: The reference category of Figs. 8-13 (all cues live) and the one with none.
@@ -45,15 +54,14 @@ def _save(fig, folder: Path, name: str, caption: str) -> None:
     plt.close(fig)
 
 
-def _valid(traj, key, i):
-    """Steps of flight i that belong to its episode (key 'reference_*'/'s4_*')."""
-    prefix = key.split("_")[0]
-    return traj[key][i][traj[f"{prefix}_valid"][i].astype(bool)]
+def _valid(flights: Flights, key: str, i: int) -> np.ndarray:
+    """Array ``key`` of flight i over the steps that belong to its episode."""
+    return flights.arrays()[key][i][flights.valid[i].astype(bool)]
 
 
-def _ref(traj, start: int) -> int:
+def _ref(traj: Trajectories, start: int) -> int:
     """Row of the reference flights that flew evaluation start ``start``."""
-    return int(np.flatnonzero(traj["reference_start"] == start)[0])
+    return int(np.flatnonzero(traj.reference_start == start)[0])
 
 
 def _updraft_map(ax, half: float, levels=(1, 2, 4, 6), **kw) -> None:
@@ -85,7 +93,7 @@ def fig07_reference(traj, folder: Path) -> None:
     """The all-cue agent from (-50, -50): a 3-D view and an equal-scale top view,
     coloured by airspeed, with the start and the thermal centre marked."""
     i = _ref(traj, 0)
-    pos, v = _valid(traj, "reference_pos_ned", i), _valid(traj, "reference_airspeed",
+    pos, v = _valid(traj.reference, "pos_ned", i), _valid(traj.reference, "airspeed",
                                                          i)
     start = EVAL_STARTS[0]
     half = _half_width(pos)
@@ -210,7 +218,7 @@ def fig14_attitude(traj, folder: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     roll = abs(paper.CIRCLING_ROLL_DEG)
     for ax, s in zip(axes, (0, 4), strict=True):
-        e = np.degrees(_valid(traj, "reference_euler", _ref(traj, s)))
+        e = np.degrees(_valid(traj.reference, "euler", _ref(traj, s)))
         t = np.arange(1, len(e) + 1)
         ax.plot(t, e[:, 1], label="pitch theta")
         ax.plot(t, e[:, 0], label="roll phi")
@@ -288,9 +296,9 @@ def _start_marks(ax, starts) -> None:
 def fig17_trajectories(summary: dict, traj, folder: Path) -> None:
     """Top views of the best tau+V_w and tau+a_w agents from the eight starts,
     on one equal scale, one colour per start."""
-    agents = traj["s4_agent"]
-    s4_starts = traj["reference_start"]
-    half = _half_width(traj["s4_pos_ned"][traj["s4_valid"].astype(bool)])
+    agents = traj.s4_agent
+    s4_starts = traj.reference_start
+    half = _half_width(traj.s4.pos_ned[traj.s4.valid.astype(bool)])
     fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.4), sharex=True, sharey=True)
     for ax, combo in zip(axes, ("tau+V_w", "tau+a_w"), strict=True):
         best = [v for k, v in summary["s4_groups"].items() if k.startswith(combo + "@")]
@@ -300,7 +308,7 @@ def fig17_trajectories(summary: dict, traj, folder: Path) -> None:
         agent = max(best, key=lambda g: g["best_mean"])["best_agent"]
         _top_view(ax, half, f"{combo}: agent {agent}, the best group's best seed")
         for i, s in zip(np.flatnonzero(agents == agent), s4_starts, strict=True):
-            p = _valid(traj, "s4_pos_ned", i)
+            p = traj.s4.flown(i)
             ax.plot(p[:, 1], p[:, 0], lw=0.9, color=START_COLOURS[s],
                     label=_start_name(s))
         _start_marks(ax, s4_starts)
@@ -322,13 +330,13 @@ def fig17_trajectories(summary: dict, traj, folder: Path) -> None:
 def fig_yardsticks(run_path: Path, traj, folder: Path) -> None:
     """Top views from two starts: the optimum (B2), the best all-cue agent and
     the classical pilot (B3)."""
-    opt_file = run_path / "optimum" / "optimum_trajectories.npz"
+    opt_file = run_path / OPTIMUM / OPTIMUM_TRAJECTORIES
     opt = dict(np.load(opt_file)) if opt_file.is_file() else None
     flights = {}
     for s in (0, 4):
-        flights[s] = [_valid(traj, "reference_pos_ned", _ref(traj, s))]
-        b = int(np.flatnonzero(traj["b3_start"] == s)[0])
-        flights[s].append(_valid(traj, "b3_pos_ned", b))
+        flights[s] = [traj.reference.flown(_ref(traj, s))]
+        b = int(np.flatnonzero(traj.b3_start == s)[0])
+        flights[s].append(traj.b3.flown(b))
         if opt is not None:
             i = int(np.argmin(np.abs(opt["start_xy"] - EVAL_STARTS[s]).sum(axis=1)))
             flights[s].append(opt["pos_ned"][i])
@@ -353,13 +361,13 @@ def fig_yardsticks(run_path: Path, traj, folder: Path) -> None:
 
 def training_curves(run_path: Path, folder: Path) -> None:
     metrics = load_metrics(run_path)
-    meta = json.loads((run_path / "agents" / "agents.json").read_text())
+    meta = read_agent_table(run_path / AGENTS)
     fig, ax = plt.subplots(figsize=(10, 4.4))
-    labels = [f"{a['group']} {cue_label(a['cues'])}" for a in meta["agents"]]
+    labels = [f"{a['group']} {cue_label(a['cues'])}" for a in meta.agents]
     for label in dict.fromkeys(labels):
         rows = [i for i, lab in enumerate(labels) if lab == label]
         curve = np.nanmean(metrics["mean_return"][rows], axis=0)
-        steps = np.arange(1, len(curve) + 1) * meta["config"]["log_interval"]
+        steps = np.arange(1, len(curve) + 1) * meta.config["log_interval"]
         ax.plot(steps, curve, label=f"{label} ({len(rows)} agent"
                                     f"{'s' if len(rows) > 1 else ''})")
     ax.set(xlabel="environment steps per agent (1 s each)",
@@ -376,8 +384,8 @@ def make_all(run_path: Path) -> list[Path]:
     """Write every figure into run_path/figures; returns their paths."""
     folder = run_path / FIGURES
     folder.mkdir(exist_ok=True)
-    summary = json.loads((run_path / "results.json").read_text())["summary"]
-    traj = dict(np.load(run_path / "trajectories.npz"))
+    summary = Results.read(run_path).summary
+    traj = Trajectories.load(run_path / TRAJECTORIES)
     fig07_reference(traj, folder)
     fig_strips(summary, folder)
     fig14_attitude(traj, folder)

@@ -2,16 +2,24 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
+from sweeps.analysis import aggregate
 from sweeps.analysis import paper_numbers as paper
+from sweeps.analysis.provenance import provenance_lines
 from sweeps.spec import EVAL_STARTS, PRESETS, StudySpec, eval_start_index
-from sweeps.stages.optimum import CSV_NAME
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.results import read_csv
+from sweeps.storage.schema import (
+    OPTIMUM,
+    OPTIMUM_CSV,
+    RESULTS_CSV,
+    RESULTS_JSON,
+    Manifest,
+    Results,
+)
 
 
 def _table5(summary: dict) -> list[str]:
@@ -117,13 +125,17 @@ def _seed_spread(summary: dict) -> list[str]:
 
 
 def _s4_table(summary: dict, optimum: np.ndarray) -> list[str]:
-    """S4 ranked by the mean over every agent, with 95 % intervals."""
+    """S4 ranked by the mean over every agent, with 95 % intervals, beside the
+    paper's statistic (the best seed per training start, by validation R) and
+    the rank that statistic gives."""
     best_seed = _s4_by_combo(summary)
+    best_rank = {g: k + 1 for k, g in enumerate(_ranking(best_seed))}
     frac = _s4_fraction(summary, optimum)
     opt = float(np.nanmean(optimum))
     lines = ["| rank | cues | agents | mean R (J/kg) [95 % interval] | mean / optimum"
-             " | best seeds: mean R | best seeds / optimum | separated from the "
-             "next | paper's order |", "|---:|---|---:|---|---:|---:|---:|---|---|"]
+             " | best seeds: mean R | best seeds / optimum | rank by best seeds | "
+             "separated from the next | paper's order |",
+             "|---:|---|---:|---|---:|---:|---:|---:|---|---|"]
     ranked = summary["s4_intervals"]
     for i, g in enumerate(ranked):
         theirs = paper.S4_RANKING_TOP[i] if i < len(paper.S4_RANKING_TOP) else ""
@@ -132,8 +144,8 @@ def _s4_table(summary: dict, optimum: np.ndarray) -> list[str]:
                     else "(one agent: no interval)")
         lines.append(f"| {i + 1} | {g['group']} | {g['n']} | {g['mean']:,.0f} "
                      f"{interval} | {g['mean'] / opt:.2f} | "
-                     f"{best_seed[g['group']]:,.0f} | {frac[g['group']]:.2f} | {sep} "
-                     f"| {theirs} |")
+                     f"{best_seed[g['group']]:,.0f} | {frac[g['group']]:.2f} | "
+                     f"{best_rank[g['group']]} | {sep} | {theirs} |")
     pairs = list(zip(ranked, ranked[1:], strict=False))
     apart = [f"{a['group']} > {b['group']}" for a, b in pairs
              if a["separated_from_next"]]
@@ -185,7 +197,11 @@ def _verdicts(summary: dict) -> list[str]:
     checks = [
         ("S1: the missing cues that hurt most", harmful, paper.S1_MOST_HARMFUL),
         ("S2: the best single live cues", single, paper.S2_EFFECTIVE),
-        ("S4: the best retrained combinations", s4_rank[:3], paper.S4_RANKING_TOP),
+        ("S4: the best retrained combinations (mean of all agents)", s4_rank[:3],
+         paper.S4_RANKING_TOP),
+        ("S4: the best retrained combinations (the paper's statistic: the best "
+         "seed per training start)", _ranking(_s4_by_combo(summary))[:3],
+         paper.S4_RANKING_TOP),
     ]
     for what, ours, theirs in checks:
         same = set(ours) == set(theirs[: len(ours)])
@@ -202,7 +218,7 @@ def _verdicts(summary: dict) -> list[str]:
 def optimum_by_start(run_path: Path) -> np.ndarray:
     """B2's R per evaluation start (8,), NaN where it was not computed."""
     out = np.full(len(EVAL_STARTS), np.nan)
-    path = run_path / "optimum" / CSV_NAME
+    path = run_path / OPTIMUM / OPTIMUM_CSV
     if path.is_file():
         for row in read_csv(path):
             i = eval_start_index((row["start_x"], row["start_y"]))
@@ -281,19 +297,29 @@ def _preview(spec: dict) -> list[str]:
             "`glider-sweep paper --preset paper`.", ""]
 
 
+def read_results(run_path: Path) -> Results:
+    """results.json, or, where a copy ships without it (docs/paper-run), the
+    same record rebuilt from results.csv (the rows it was computed from)."""
+    if (run_path / RESULTS_JSON).is_file():
+        return Results.read(run_path)
+    rows = read_csv(run_path / RESULTS_CSV)
+    return Results(rows, aggregate.best_s0_agent(rows),
+                   aggregate.summaries(rows)).as_written()
+
+
 def write_report(run_path: Path, out: Path | None = None) -> Path:
-    """Write report.md from run_path's results.json and manifest into ``out``
+    """Write report.md from run_path's results and manifest into ``out``
     (default run_path; its Files section lists what ``out`` holds)."""
     out = run_path if out is None else out
-    summary = json.loads((run_path / "results.json").read_text())["summary"]
-    manifest = json.loads((run_path / "manifest.json").read_text())
+    summary = read_results(run_path).summary
+    manifest = Manifest.read(run_path)
     optimum = optimum_by_start(run_path)
     lines = [
-        f"# Study report ({manifest['spec']['preset']} preset)", "",
-        *_preview(manifest["spec"]),
-        f"git {manifest['git_revision']}; devices {manifest.get('devices')}.", "",
-        *_stage_times(manifest["stage_seconds"]), "",
-        "## Protocol", "", _protocol(manifest["spec"]), "",
+        f"# Study report ({manifest.spec['preset']} preset)", "",
+        *_preview(manifest.spec),
+        *provenance_lines(manifest), "",
+        *_stage_times(manifest.stage_seconds), "",
+        "## Protocol", "", _protocol(manifest.spec), "",
         "## Frames", "", paper.FRAME_NOTE, "",
         "## Fig. 8: one cue missing (S1), R in J/kg over the evaluation starts", "",
         "The all-cue agent with one cue held at each of the five fixed values; "

@@ -10,7 +10,19 @@ from pathlib import Path
 
 import numpy as np
 
-from sweeps.analysis.intervals import mean_interval
+from sweeps.analysis.intervals import BOOTSTRAP_SEED, group_seed, mean_interval
+from sweeps.analysis.provenance import provenance_lines
+from sweeps.storage.atomic import atomic_write_text
+from sweeps.storage.results import read_csv, write_json
+from sweeps.storage.schema import (
+    NOTES,
+    OPTIMUM_CSV,
+    REPORT,
+    ROBUST_CSV,
+    ROBUST_FIGURE,
+    SUMMARY,
+    Manifest,
+)
 
 CLASSICAL = "classical (B3)"
 #: A cue set collapses in a condition where its R / optimum falls below this
@@ -33,8 +45,9 @@ def table(rows: list[dict], optimum: dict[str, np.ndarray], conditions
     out: dict[str, dict[str, dict]] = {}
     for pilot, conds in by.items():
         out[pilot] = {}
-        for i, cond in enumerate(c for c in conditions if c in conds):
-            mean, low, high = mean_interval(conds[cond], seed=i)
+        for cond in (c for c in conditions if c in conds):
+            mean, low, high = mean_interval(
+                conds[cond], seed=group_seed(BOOTSTRAP_SEED, f"{pilot} in {cond}"))
             opt = float(np.mean(optimum[cond]))
             out[pilot][cond] = {"R": mean, "low": low, "high": high,
                                 "fraction": mean / opt, "optimum": opt}
@@ -134,3 +147,44 @@ def figure(summary: dict, conditions, path: Path) -> None:
              ha="center", fontsize=8, color="0.25")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _optimum_source(spec: dict) -> str:
+    """Where B2 came from, for the report's first line ('' when optimised here)."""
+    if not spec.get("optimum_from"):
+        return ""
+    own = spec.get("own_optimum") or []
+    mine = f"; optimised here for {', '.join(own)}" if own else ""
+    return f", taken from {spec['optimum_from']}{mine}"
+
+
+def write_summary_and_report(run_path: Path, manifest: Manifest, rows: list[dict],
+                             optimum: dict[str, np.ndarray],
+                             what: dict[str, str]) -> None:
+    """summary.json, robust.png and report.md of a robust folder from its rows
+    and B2 per condition (``what``: each condition in words); the folder's
+    hand-written notes.md, if any, ends the report."""
+    spec, names = manifest.spec, manifest.spec["conditions"]
+    summary = table(rows, optimum, names)
+    write_json(run_path / SUMMARY, summary)
+    figure(summary, names, run_path / ROBUST_FIGURE)
+    text = [f"# Robustness of {spec['run']}", "", *provenance_lines(manifest),
+            f"B2 with {spec['restarts']} restarts per start"
+            f"{_optimum_source(spec)}.", "",
+            *report_section(summary, names, what)]
+    notes = run_path / NOTES  # written by hand, kept through re-renders
+    if notes.is_file():
+        text += ["", "## Notes", "", notes.read_text().strip(), ""]
+    atomic_write_text(run_path / REPORT, "\n".join(text))
+
+
+def redraw(run_path: Path, what: dict[str, str]) -> None:
+    """Draw a finished robust folder's summary, figure and report again from its
+    robust.csv and optimum.csv (what a committed copy ships)."""
+    manifest = Manifest.read(run_path)
+    rows = read_csv(run_path / ROBUST_CSV)
+    optimum: dict[str, list[float]] = defaultdict(list)
+    for r in sorted(read_csv(run_path / OPTIMUM_CSV), key=lambda r: r["eval_start"]):
+        optimum[r["condition"]].append(float(r["R"]))
+    write_summary_and_report(run_path, manifest, rows,
+                             {k: np.asarray(v) for k, v in optimum.items()}, what)

@@ -16,10 +16,11 @@ from sweeps.errors import UsageError
 from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, flight_env
 from sweeps.stages import robust
 from sweeps.stages.train import learner_config
-from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.policies import load_policies, read_agents
 from sweeps.storage.results import read_csv, write_csv, write_json
 from sweeps.storage.rundir import RunDir
+from sweeps.storage.schema import robust_built_on
+from sweeps.study import record_devices
 
 COMMAND = "robust"
 CONDITIONS = "conditions"
@@ -67,6 +68,8 @@ def cmd_robust(args: argparse.Namespace) -> None:
             _check_optimum_from(Path(spec["optimum_from"]),
                                 [n for n in spec["conditions"] if n not in own])
         run = RunDir.create(args.out, COMMAND, spec)
+        run.manifest.built_on = robust_built_on(spec)
+    record_devices(run)
     if is_main():
         print(f"folder: {run.path}", file=sys.stderr)
     policy, table, run_spec = load_policies(_folder(Path(spec["run"])), learner_config)
@@ -151,24 +154,5 @@ def _write_outputs(run: RunDir, spec: dict) -> None:
     write_csv(run.path / "optimum.csv", opt_rows,
               columns=("condition", "eval_start", "start_x", "start_y", "R"),
               overwrite=True)
-    summary = analysis.table(rows, optimum, names)
-    write_json(run.path / "summary.json", summary)
-    analysis.figure(summary, names, run.path / "robust.png")
     what = {c.name: c.what for c in robust.CONDITIONS}
-    text = [f"# Robustness of {spec['run']}", "",
-            f"git {run.manifest['git_revision']}; B2 with {spec['restarts']} "
-            f"restarts per start{_optimum_source(spec)}.", "",
-            *analysis.report_section(summary, names, what)]
-    notes = run.path / "notes.md"  # written by hand, kept through re-renders
-    if notes.is_file():
-        text += ["", "## Notes", "", notes.read_text().strip(), ""]
-    atomic_write_text(run.path / "report.md", "\n".join(text))
-
-
-def _optimum_source(spec: dict) -> str:
-    """Where B2 came from, for the report's first line ('' when optimised here)."""
-    if not spec.get("optimum_from"):
-        return ""
-    own = spec.get("own_optimum") or []
-    mine = f"; optimised here for {', '.join(own)}" if own else ""
-    return f", taken from {spec['optimum_from']}{mine}"
+    analysis.write_summary_and_report(run.path, run.manifest, rows, optimum, what)

@@ -25,9 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from sweeps.spec import EVAL_STARTS
+from sweeps.storage.schema import OPTIMUM_CSV, OPTIMUM_TRAJECTORIES
 
-CSV_NAME = "optimum.csv"
-TRAJECTORIES_NAME = "optimum_trajectories.npz"
+CSV_NAME = OPTIMUM_CSV
+TRAJECTORIES_NAME = OPTIMUM_TRAJECTORIES
 COLUMNS = ("start_x", "start_y", "R", "steps", "init_R", "pitch_deg", "roll_deg")
 
 

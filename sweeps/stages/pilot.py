@@ -11,6 +11,7 @@ from glider_jax.sharding import stack_trees
 from pilots.thermalling import ThermallingPilot, fly_pilot
 from sweeps.spec import EVAL_STARTS, eval_params
 from sweeps.stages.fly import PILOT_IDENTITY, flight_labels, row
+from sweeps.storage.schema import Flights
 
 
 def classical_flights(params_list, starts, key: jax.Array, stage: str = "B3"
@@ -31,12 +32,11 @@ def classical_flights(params_list, starts, key: jax.Array, stage: str = "B3"
     return out, traj
 
 
-def pilot_flights(starts, key: jax.Array) -> tuple[list[dict], dict[str, np.ndarray]]:
+def pilot_flights(starts, key: jax.Array) -> tuple[list[dict], Flights]:
     """Fly the pilot from ``starts`` (indices into EVAL_STARTS), all cues shown.
 
-    Returns its rows and its trajectories (b3_pos_ned, b3_valid, b3_start).
+    Returns its rows and its flights (positions and valid steps).
     """
     params = [eval_params(EVAL_STARTS[s], ()) for s in starts]
     out, traj = classical_flights(params, starts, key)
-    return out, {"b3_pos_ned": traj["pos_ned"], "b3_valid": traj["valid"],
-                 "b3_start": np.asarray(starts)}
+    return out, Flights(traj["pos_ned"], traj["valid"])

@@ -7,7 +7,6 @@ a folder without it is partial and is refused.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -22,8 +21,9 @@ from sweeps.errors import UsageError
 from sweeps.spec import AgentSpec, StudySpec, flight_env
 from sweeps.storage.atomic import atomic_write_text, collective_path
 from sweeps.storage.rundir import read_json
+from sweeps.storage.schema import AGENT_TABLE, AgentTable, read_agent_table
 
-META = "agents.json"
+META = AGENT_TABLE
 
 
 def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
@@ -35,8 +35,8 @@ def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
     """
     if path.exists():
         raise FileExistsError(f"refusing to overwrite {path}")
-    meta = {"spec": spec.to_dict(), "config": config.to_dict(),
-            "agents": [a.__dict__ for a in table], "selection": selection}
+    meta = AgentTable(spec=spec.to_dict(), config=config.to_dict(),
+                      agents=[a.__dict__ for a in table], selection=selection)
     with collective_path(path) as tmp:
         if is_main():
             tmp.mkdir(parents=True)
@@ -45,15 +45,15 @@ def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
             ckptr.save(tmp.absolute() / "policy", agents.policy_of(state))
             ckptr.wait_until_finished()
         if is_main():
-            atomic_write_text(tmp / META, json.dumps(meta, indent=1))
+            atomic_write_text(tmp / META, meta.to_json())
 
 
 def read_selection(path: Path) -> dict | None:
     """The per-agent kept_chunk and validation_R lists saved with the policies."""
-    return json.loads((path / META).read_text()).get("selection")
+    return read_agent_table(path).selection
 
 
-def _read_meta(path: Path) -> tuple[dict, StudySpec, list[AgentSpec]]:
+def _read_meta(path: Path) -> tuple[AgentTable, StudySpec, list[AgentSpec]]:
     meta_file = path / META
     allowed = "allowed: a run folder or its 'agents' folder"
     if not path.exists():
@@ -61,14 +61,12 @@ def _read_meta(path: Path) -> tuple[dict, StudySpec, list[AgentSpec]]:
     if not (path / "policy").is_dir() or not meta_file.is_file():
         raise UsageError(f"{path} holds no complete saved agents (need policy/ and "
                          f"{META}); {allowed}")
-    meta = read_json(meta_file, f"the {META} save_policies wrote")
-    missing = [f for f in ("spec", "config", "agents") if f not in meta]
     try:
-        if missing:
-            raise KeyError(missing[0])
+        meta = AgentTable.from_json(read_json(meta_file,
+                                              f"the {META} save_policies wrote"))
         table = [AgentSpec(a["group"], tuple(a["cues"]), tuple(a["train_start"]),
-                           a["seed"]) for a in meta["agents"]]
-        spec = StudySpec.from_dict(meta["spec"])
+                           a["seed"]) for a in meta.agents]
+        spec = StudySpec.from_dict(meta.spec)
     except KeyError as err:
         raise UsageError(f"{meta_file}: field {err.args[0]!r} is missing; allowed: "
                          f"the {META} save_policies wrote") from err
@@ -98,7 +96,7 @@ def load_policies(path: Path, config_of: Callable[[StudySpec], Any]
     """
     meta, spec, table = _read_meta(path)
     config = config_of(spec)
-    if config.to_dict() != meta["config"]:
+    if config.to_dict() != meta.config:
         raise UsageError(f"{path} was saved with another TD3 config than its spec "
                          "gives; refusing to load it")
     env = flight_env(spec)

@@ -56,11 +56,15 @@ def read_csv(path: Path) -> list[dict]:
     return out
 
 
+def to_json(obj) -> str:
+    """JSON text of ``obj`` as the run folder writes it (arrays as lists)."""
+    return json.dumps(obj, indent=1, sort_keys=True, default=_jsonable)
+
+
 def write_json(path: Path, obj) -> None:
     if not is_main():
         return
-    atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=True,
-                                       default=_jsonable))
+    atomic_write_text(path, to_json(obj))
 
 
 def _jsonable(x):

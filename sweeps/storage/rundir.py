@@ -18,9 +18,7 @@ from typing import Any
 from sweeps.distributed import is_main, sync
 from sweeps.errors import UsageError
 from sweeps.storage.atomic import atomic_write_text
-
-MANIFEST = "manifest.json"
-
+from sweeps.storage.schema import MANIFEST, Manifest
 
 #: The manifest's fields a resumed run reads, and their JSON types.
 MANIFEST_FIELDS: dict[str, type] = {"command": str, "spec": dict, "stages_done": list,
@@ -44,15 +42,32 @@ def read_json(file: Path, allowed: str) -> Any:
     return obj
 
 
-def git_revision() -> str:
-    """The git commit of the source tree, or 'unknown'."""
+def _git(*args: str) -> str | None:
+    """Output of a git command in the source tree, or None without git."""
     here = Path(__file__).resolve().parent
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, check=True,
+        out = subprocess.run(["git", *args], cwd=here, check=True,
                              capture_output=True, text=True, timeout=10)
         return out.stdout.strip()
     except (OSError, subprocess.SubprocessError):
-        return "unknown"
+        return None
+
+
+def git_revision() -> str:
+    """The git commit of the source tree, or 'unknown'."""
+    return _git("rev-parse", "HEAD") or "unknown"
+
+
+def git_dirty() -> bool | None:
+    """Whether the source tree differs from its commit (tracked changes or new
+    files git does not ignore), or None without git."""
+    out = _git("status", "--porcelain")
+    return None if out is None else bool(out)
+
+
+def code_revision() -> str:
+    """The commit that runs now, with '+dirty' for a tree that differs from it."""
+    return git_revision() + ("+dirty" if git_dirty() else "")
 
 
 def versions() -> dict[str, str]:
@@ -69,7 +84,7 @@ def versions() -> dict[str, str]:
 class RunDir:
     """A run folder and its manifest (config, versions, seeds, stage times)."""
 
-    def __init__(self, path: Path, manifest: dict[str, Any]):
+    def __init__(self, path: Path, manifest: Manifest):
         self.path = path
         self.manifest = manifest
 
@@ -81,18 +96,16 @@ class RunDir:
         sync(f"run folder {path}: checked")  # every process looked before any made it
         if is_main():
             path.mkdir(parents=True)
-        manifest = {
-            "command": command, "spec": spec, "versions": versions(),
-            "git_revision": git_revision(), "created": time.time(),
-            "stages_done": [], "stage_seconds": {}, "devices": None,
-        }
+        manifest = Manifest(command=command, spec=spec, versions=versions(),
+                            git_revision=git_revision(), git_dirty=git_dirty(),
+                            created=time.time())
         run = cls(path, manifest)
         run.save()
         sync(f"run folder {path}: made")
         return run
 
     @staticmethod
-    def _read(path: Path) -> dict[str, Any]:
+    def _read(path: Path) -> Manifest:
         """The manifest of ``path``; UsageError (one line) when the folder is
         missing, or the manifest unreadable, not JSON or lacking a field."""
         file = path / MANIFEST
@@ -107,26 +120,32 @@ class RunDir:
                 got = (f"= {manifest[field]!r}" if field in manifest else "is missing")
                 raise UsageError(f"{file}: field {field!r} {got}; allowed: a "
                                  f"{kind.__name__}, as an earlier run wrote it")
-        return manifest
+        return Manifest.from_json(manifest)
+
+    @classmethod
+    def read_manifest(cls, path: Path) -> Manifest:
+        """The manifest of an existing run folder, migrated to this schema."""
+        return cls._read(path)
 
     @classmethod
     def preset_of(cls, path: Path) -> str | None:
         """The preset an existing run folder was made with."""
-        return cls._read(path).get("spec", {}).get("preset")
+        return cls._read(path).spec.get("preset")
 
     @classmethod
     def spec_of(cls, path: Path) -> dict[str, Any] | None:
-        """The study spec (a dict) an existing run folder was made with."""
-        return cls._read(path).get("spec")
+        """The spec (a dict) an existing run folder was made with, migrated to
+        this schema (sweeps.storage.schema.migrate_spec)."""
+        return cls._read(path).spec
 
     @classmethod
     def open(cls, path: Path, command: str, spec: dict[str, Any]) -> RunDir:
         manifest = cls._read(path)
-        same_spec = _same_spec(manifest.get("spec"), json.loads(json.dumps(spec)))
-        if manifest.get("command") != command or not same_spec:
+        same_spec = manifest.spec == json.loads(json.dumps(spec))
+        if manifest.command != command or not same_spec:
             raise UsageError(
-                f"{path} was made by '{manifest.get('command')}' with preset "
-                f"{manifest.get('spec', {}).get('preset')!r}; resume it with the "
+                f"{path} was made by '{manifest.command}' with preset "
+                f"{manifest.spec.get('preset')!r}; resume it with the "
                 "same command and preset")
         sync(f"run folder {path}: read")  # by every process, before 0 writes to it
         return cls(path, manifest)
@@ -135,34 +154,22 @@ class RunDir:
         """Write the manifest (process 0; the others keep theirs in memory)."""
         if not is_main():
             return
-        atomic_write_text(self.path / MANIFEST,
-                          json.dumps(self.manifest, indent=1, sort_keys=True))
+        atomic_write_text(self.path / MANIFEST, self.manifest.to_json())
 
     def done(self, stage: str) -> bool:
-        return stage in self.manifest["stages_done"]
+        return stage in self.manifest.stages_done
 
     def finish(self, stage: str, seconds: float) -> None:
-        """Record a finished stage and the wall time it took (s)."""
-        times = self.manifest["stage_seconds"]
+        """Record a finished stage, the wall time it took (s) and the commit
+        that ran it."""
+        times = self.manifest.stage_seconds
         times[stage] = times.get(stage, 0.0) + seconds
-        if stage not in self.manifest["stages_done"]:
-            self.manifest["stages_done"].append(stage)
+        if stage not in self.manifest.stages_done:
+            self.manifest.stages_done.append(stage)
+        self.manifest.stage_commits[stage] = code_revision()
         self.save()
 
     def add_time(self, stage: str, seconds: float) -> None:
-        times = self.manifest["stage_seconds"]
+        times = self.manifest.stage_seconds
         times[stage] = times.get(stage, 0.0) + seconds
         self.save()
-
-
-def _same_spec(saved: dict | None, spec: dict) -> bool:
-    """Whether a run saved with ``saved`` is the run of ``spec``: equal, but for
-    fields the saved spec predates, which must hold the value it ran with
-    (sweeps.spec.LEGACY_DEFAULTS)."""
-    from sweeps.spec import LEGACY_DEFAULTS
-
-    if not isinstance(saved, dict):
-        return False
-    filled = {**{k: v for k, v in LEGACY_DEFAULTS.items() if k in spec}, **saved}
-    return filled == spec
-

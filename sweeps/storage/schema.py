@@ -1,0 +1,282 @@
+"""The run folder's one owner: every file name a run writes, the typed records in
+them, the schema version, and the one migration path for older folders.
+
+A run folder (schema 2; paths relative to it):
+
+====================================  ==============================================
+``manifest.json``                     Manifest: command, spec, provenance, stages
+``agents/agents.json``                AgentTable: spec, learner config, agents,
+                                      selection (beside ``agents/policy/``, orbax)
+``results.csv``                       one row per flight (RESULT_COLUMNS)
+``results.json``                      Results: the rows, the kept S0 agent, the
+                                      summary of the paper's study
+``trajectories.npz``                  Trajectories: the flights the figures draw
+``optimum/optimum.csv``, ``..npz``    B2 per start (sweeps.stages.optimum)
+``summary.json``                      B1's or S5's summary (analysis)
+``robust.csv``, ``conditions/``       S5's rows and per-condition files
+``selection/``, ``checkpoints/``,     training's snapshots, resumable state and
+``train_metrics/``                    metrics (stages.select, storage.checkpoints)
+``figures/``, ``report.md``           analysis; ``notes.md`` is hand-written and
+                                      never written by a run
+====================================  ==============================================
+
+Schema 1 is every folder written before the schema had a number (docs/paper-run,
+docs/full-run and docs/robust-run among them): its study spec may lack fields that
+were added later, its agents.json's learner config leaves out fields that held
+their first value, and its manifest records neither the tree's state nor the
+commit of each stage. ``migrate_*`` fill what it lacks with the values those runs
+ran with; nothing else reads an old folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sweeps.storage.results import to_json, write_npz
+
+SCHEMA_VERSION = 2
+
+MANIFEST = "manifest.json"
+AGENTS = "agents"
+AGENT_TABLE = "agents.json"
+POLICY = "policy"
+RESULTS_CSV = "results.csv"
+RESULTS_JSON = "results.json"
+TRAJECTORIES = "trajectories.npz"
+OPTIMUM = "optimum"
+OPTIMUM_CSV = "optimum.csv"
+OPTIMUM_TRAJECTORIES = "optimum_trajectories.npz"
+SUMMARY = "summary.json"
+ROBUST_CSV = "robust.csv"
+ROBUST_FIGURE = "robust.png"
+FIGURES = "figures"
+REPORT = "report.md"
+NOTES = "notes.md"
+
+#: Study-spec fields added after the first runs -> the value the schema-1 runs
+#: that lack them ran with (sweeps.spec.StudySpec has today's defaults).
+SPEC_ADDED_LATER: dict[str, Any] = {
+    "eval_starts": list(range(8)), "critic": "symmetric", "air": "paper",
+    "update_every": 1, "buffer_size": 100_000, "group": "S4", "memory_frames": 0,
+    "validation_headings": 8, "learner": "td3"}
+#: TD3Config fields a schema-1 agents.json leaves out while they held these
+#: values (agents.TD3Config.to_dict then skipped them).
+CONFIG_ADDED_LATER: dict[str, Any] = {"critic": "symmetric",
+                                      "lr_final_fraction": None, "update_every": 1}
+#: The commands whose manifest spec is a study spec (sweeps.spec.StudySpec).
+STUDY_COMMANDS = ("paper", "full", "train")
+
+
+def schema_of(record: dict) -> int:
+    """The schema version a manifest or agents.json was written with."""
+    return int(record.get("schema_version", 1))
+
+
+def migrate_spec(spec: dict, version: int) -> dict:
+    """A study spec as read from a folder of schema ``version``, with the fields
+    its runs predate filled with the values they ran with."""
+    if version >= 2:
+        return dict(spec)
+    return {**{k: v for k, v in SPEC_ADDED_LATER.items() if k not in spec}, **spec}
+
+
+def migrate_config(config: dict, version: int) -> dict:
+    """A learner config (agents.json's "config") in today's full form."""
+    if version >= 2 or "policy_delay" not in config:  # not TD3's
+        return dict(config)
+    return {**{k: v for k, v in CONFIG_ADDED_LATER.items() if k not in config},
+            **config}
+
+
+def robust_built_on(spec: dict) -> dict[str, str]:
+    """The runs a robust folder (S5) takes from: its agents' and, where it reuses
+    one, B2's (a schema-1 manifest says so only in its spec)."""
+    out = {"agents": spec["run"]}
+    if spec.get("optimum_from"):
+        own = spec.get("own_optimum") or []
+        reused = [c for c in spec["conditions"] if c not in own]
+        out["optimum"] = f"{spec['optimum_from']} ({', '.join(reused)})"
+    return out
+
+
+@dataclass
+class Manifest:
+    """manifest.json: what made a run and how far it got.
+
+    ``git_dirty``: whether the tree had uncommitted changes (None: not recorded,
+    schema 1); ``stage_commits``: per finished stage the commit that ran it
+    (``"+dirty"`` appended for a dirty tree); ``built_on``: what this run took
+    from other runs (e.g. {"optimum": "docs/robust-run"}); ``devices``: the
+    devices it computed on (None: it computed nothing, or schema 1).
+    """
+
+    command: str
+    spec: dict
+    versions: dict = field(default_factory=dict)
+    git_revision: str = "unknown"
+    git_dirty: bool | None = None
+    created: float = 0.0
+    stages_done: list = field(default_factory=list)
+    stage_seconds: dict = field(default_factory=dict)
+    stage_commits: dict = field(default_factory=dict)
+    devices: list | None = None
+    processes: int | None = None
+    built_on: dict = field(default_factory=dict)
+    schema_version: int = SCHEMA_VERSION
+
+    @classmethod
+    def from_json(cls, d: dict) -> Manifest:
+        """A manifest read back (any schema), migrated to this one."""
+        version = schema_of(d)
+        known = {f.name for f in dataclasses.fields(cls)}
+        fields = {k: v for k, v in d.items() if k in known}
+        if fields.get("command") in STUDY_COMMANDS:
+            fields["spec"] = migrate_spec(fields["spec"], version)
+        if fields.get("command") == "robust" and not fields.get("built_on"):
+            fields["built_on"] = robust_built_on(fields["spec"])
+        fields["schema_version"] = version
+        return cls(**fields)
+
+    @classmethod
+    def read(cls, run_path: Path) -> Manifest:
+        """The manifest of a run folder (sweeps.storage.rundir.RunDir checks it
+        for the command line)."""
+        return cls.from_json(json.loads((run_path / MANIFEST).read_text()))
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=1, sort_keys=True)
+
+
+@dataclass
+class AgentTable:
+    """agents/agents.json: the study spec (dict), the learner config (dict), one
+    entry per agent (group, cues, train_start, seed) and the selection (per agent
+    kept_chunk and validation_R, or None)."""
+
+    spec: dict
+    config: dict
+    agents: list
+    selection: dict | None = None
+    schema_version: int = SCHEMA_VERSION
+
+    @classmethod
+    def from_json(cls, d: dict) -> AgentTable:
+        """Read back (KeyError naming a missing field), migrated to this schema."""
+        version = schema_of(d)
+        for name in ("spec", "config", "agents"):
+            if name not in d:
+                raise KeyError(name)
+        return cls(spec=migrate_spec(d["spec"], version),
+                   config=migrate_config(d["config"], version), agents=d["agents"],
+                   selection=d.get("selection"), schema_version=version)
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=1)
+
+
+def read_agent_table(folder: Path) -> AgentTable:
+    """The AgentTable of an agents folder (``run/agents``)."""
+    return AgentTable.from_json(json.loads((folder / AGENT_TABLE).read_text()))
+
+
+@dataclass
+class Results:
+    """results.json: every flight's row, the kept S0 agent (index into the agent
+    table) and the summaries the report and figures show
+    (sweeps.analysis.aggregate.summaries)."""
+
+    rows: list
+    best_s0_agent: int
+    summary: dict
+
+    @classmethod
+    def read(cls, run_path: Path) -> Results:
+        return cls.from_json_obj(json.loads((run_path / RESULTS_JSON).read_text()))
+
+    @classmethod
+    def from_json_obj(cls, d: dict) -> Results:
+        return cls(d["rows"], d["best_s0_agent"], d["summary"])
+
+    def as_written(self) -> Results:
+        """This record as results.json gives it back (keys as strings, arrays
+        as lists), for one computed in memory."""
+        return self.from_json_obj(json.loads(to_json(self.to_json_obj())))
+
+    def to_json_obj(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class Flights:
+    """Flights on a common time axis: per flight the NED position (m) and whether
+    each step was flown, plus whatever else a flight recorded (arrays)."""
+
+    pos_ned: np.ndarray
+    valid: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"pos_ned": self.pos_ned, "valid": self.valid, **self.extra}
+
+    @classmethod
+    def of(cls, arrays: dict) -> Flights:
+        rest = {k: v for k, v in arrays.items() if k not in ("pos_ned", "valid")}
+        return cls(arrays["pos_ned"], arrays["valid"], rest)
+
+    def flown(self, i: int) -> np.ndarray:
+        """Flight i's positions over its valid steps, (n, 3) m."""
+        return self.pos_ned[i][self.valid[i].astype(bool)]
+
+
+@dataclass
+class Trajectories:
+    """trajectories.npz: the flights the paper study's figures draw.
+
+    ``reference``: the kept S0 agent from each of ``reference_start`` (indices
+    into EVAL_STARTS); ``s4``: every S4 agent's flights, agent ``s4_agent``;
+    ``b3``: the classical pilot from ``b3_start``; ``candidates``: the held-cue
+    values of S1-S3 of the kept agent (``candidates_by_agent`` of each S0 seed,
+    ``candidates_agent``).
+    """
+
+    reference: Flights
+    reference_start: np.ndarray
+    s4: Flights
+    s4_agent: np.ndarray
+    b3: Flights
+    b3_start: np.ndarray
+    candidates: np.ndarray
+    candidates_agent: np.ndarray
+    candidates_by_agent: np.ndarray
+
+    _GROUPS = ("reference", "s4", "b3")
+
+    def save(self, path: Path) -> None:
+        """Flat npz keys ``<group>_<array>`` (what schema-1 folders hold too)."""
+        flat = {f"{g}_{k}": v for g in self._GROUPS
+                for k, v in getattr(self, g).arrays().items()}
+        rest = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name not in self._GROUPS}
+        write_npz(path, **flat, **rest)
+
+    @classmethod
+    def load(cls, path: Path) -> Trajectories:
+        with np.load(path) as f:
+            d = dict(f)
+        groups = {g: Flights.of({k[len(g) + 1:]: v for k, v in d.items()
+                                 if k.startswith(g + "_") and k != f"{g}_start"
+                                 and k != f"{g}_agent"}) for g in cls._GROUPS}
+        rest = {f.name: d[f.name] for f in dataclasses.fields(cls)
+                if f.name not in cls._GROUPS}
+        return cls(**groups, **rest)
+
+
+def read_summary(run_path: Path) -> dict:
+    """summary.json of a B1 or S5 folder (sweeps.analysis)."""
+    return json.loads((run_path / SUMMARY).read_text())

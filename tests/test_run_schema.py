@@ -1,0 +1,132 @@
+"""The run folder's schema (sweeps.storage.schema): the committed runs load through
+it, a spec of today's schema must be whole, the records survive a round trip, a
+new run records its provenance, and the committed reports redraw from what the
+folders ship."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sweeps.spec import PRESETS, StudySpec
+from sweeps.storage import schema
+from sweeps.storage.rundir import RunDir, git_revision
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMITTED = {"paper-run": "paper", "full-run": "full", "robust-run": "robust"}
+DRAWN_BY = "This report drawn by git "
+
+
+@pytest.mark.parametrize("name", sorted(COMMITTED))
+def test_committed_runs_load_through_the_schema(name):
+    """The three committed folders are schema 1 and read unchanged: their study
+    specs migrate into whole StudySpecs, with the values those runs ran with."""
+    manifest = RunDir.read_manifest(ROOT / "docs" / name)
+    assert manifest.schema_version == 1 and manifest.command == COMMITTED[name]
+    assert manifest.git_dirty is None  # not recorded then, not guessed now
+    if manifest.command == "robust":
+        assert manifest.built_on["agents"] == manifest.spec["run"]
+        return
+    spec = StudySpec.from_dict(manifest.spec)
+    assert spec.preset == COMMITTED[name]
+    if name == "full-run":  # B1 predates memory and 16 validation headings
+        assert (spec.memory_frames, spec.validation_headings) == (0, 8)
+
+
+def test_committed_agents_load_with_their_learner_config():
+    """docs/paper-run's agents.json predates writing every TD3Config field: its
+    migrated config equals the one its spec gives today, so its policies load."""
+    from sweeps.stages.train import learner_config
+
+    table = schema.read_agent_table(ROOT / "docs/paper-run/agents")
+    assert table.schema_version == 1
+    spec = StudySpec.from_dict(table.spec)
+    assert learner_config(spec).to_dict() == table.config
+    assert len(table.agents) == len(spec.agents())
+
+
+def test_a_schema_2_spec_must_be_whole():
+    """Only schema 1 is filled in: a field missing from a schema-2 spec is an
+    error naming it, not a silent default."""
+    d = PRESETS["tiny"].to_dict()
+    del d["critic"]
+    assert "critic" not in schema.migrate_spec(d, version=2)
+    with pytest.raises(ValueError, match="'critic' is missing"):
+        StudySpec.from_dict(schema.migrate_spec(d, version=2))
+    assert StudySpec.from_dict(schema.migrate_spec(d, version=1)).critic == "symmetric"
+    assert set(schema.SPEC_ADDED_LATER) <= {f.name for f in
+                                           dataclasses.fields(StudySpec)}
+
+
+def test_manifest_round_trip_keeps_every_field():
+    spec = json.loads(json.dumps(PRESETS["tiny"].to_dict()))  # lists, as read
+    m = schema.Manifest(command="paper", spec=spec,
+                        git_revision="abc", git_dirty=True, devices=["cpu:0"],
+                        stages_done=["train"], stage_commits={"train": "abc+dirty"},
+                        built_on={"optimum": "docs/paper-run"})
+    back = schema.Manifest.from_json(json.loads(m.to_json()))
+    assert back == m and back.schema_version == schema.SCHEMA_VERSION
+
+
+def test_new_run_records_provenance(tiny_run):
+    """A new run's manifest is schema 2 and names its commit, whether the tree
+    was dirty, its devices and, per stage, the commit that ran it."""
+    m = schema.Manifest.read(tiny_run)
+    assert m.schema_version == schema.SCHEMA_VERSION
+    assert m.git_revision == git_revision()
+    assert isinstance(m.git_dirty, bool) and m.devices
+    assert set(m.stage_commits) == set(m.stages_done)
+    assert all(c.split("+")[0] == m.git_revision for c in m.stage_commits.values())
+    table = schema.read_agent_table(tiny_run / schema.AGENTS)
+    assert table.schema_version == schema.SCHEMA_VERSION
+    assert "critic" in table.config  # every field written
+
+
+def test_trajectories_round_trip(tiny_run, tmp_path):
+    """Trajectories load into typed flights and save back to the same arrays."""
+    traj = schema.Trajectories.load(tiny_run / schema.TRAJECTORIES)
+    assert traj.reference.pos_ned.shape[0] == len(traj.reference_start)
+    assert traj.s4.pos_ned.shape[0] == len(traj.s4_agent)
+    traj.save(tmp_path / "t.npz")
+    with np.load(tiny_run / schema.TRAJECTORIES) as a, np.load(tmp_path / "t.npz") as b:
+        assert sorted(a) == sorted(b)
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])
+
+
+def _differing_lines(a: Path, b: Path) -> list[str]:
+    """Lines of b that are not in a, and of a not in b (order kept)."""
+    la, lb = a.read_text().splitlines(), b.read_text().splitlines()
+    return [x for x in lb if x not in la] + [x for x in la if x not in lb]
+
+
+def test_committed_reports_redraw_from_their_folders(tmp_path):
+    """From what each committed folder ships, its report (and B1's and S5's
+    figures and summaries) redraw as committed; only the line naming the commit
+    that draws them differs."""
+    from sweeps.analysis import combinatorial_figures, combinatorial_report, report
+    from sweeps.analysis import robust as robust_analysis
+    from sweeps.stages.robust import CONDITIONS
+
+    copies = {}
+    for name in COMMITTED:
+        copies[name] = tmp_path / name
+        shutil.copytree(ROOT / "docs" / name, copies[name])
+    report.write_report(copies["paper-run"])
+    combinatorial_figures.make_all(copies["full-run"])
+    combinatorial_report.write_report(copies["full-run"])
+    robust_analysis.redraw(copies["robust-run"], {c.name: c.what for c in CONDITIONS})
+    for name, folder in copies.items():
+        diff = _differing_lines(ROOT / "docs" / name / "report.md",
+                                folder / "report.md")
+        assert all(line.startswith(DRAWN_BY) for line in diff), (name, diff)
+    same = ["full-run/summary.json", "robust-run/summary.json", "robust-run/robust.png",
+            *(f"full-run/figures/{f.name}" for f in
+              (ROOT / "docs/full-run/figures").glob("*.png"))]
+    for rel in same:
+        assert (ROOT / "docs" / rel).read_bytes() == (tmp_path / rel).read_bytes(), rel
