@@ -1,4 +1,10 @@
-"""What the paper's study trains and flies (docs/study.md, S0-S4), and its presets."""
+"""What the paper's study trains and flies (docs/study.md, S0-S4), and its presets.
+
+Imports neither JAX nor the simulator at module level, so that the command line
+builds its parser (and answers --help) without them: the functions that need the
+simulator (eval_params, with_memory, flight_env) import it when called, and the
+few simulator constants named here are copies (tests/test_spec.py checks them).
+"""
 
 from __future__ import annotations
 
@@ -7,17 +13,21 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
-from glider_jax import (
-    CUE_NAMES,
-    EnvParams,
-    SoaringEnv,
-    cue_mask_from_names,
-    make_env_params,
+    from glider_jax import EnvParams
+
+#: The 12 cues in observation order (a copy of glider_jax.CUE_NAMES).
+CUE_NAMES: tuple[str, ...] = (
+    "p", "q", "r", "V_h", "V_a", "alpha", "beta", "theta", "roll", "a_w", "V_w", "tau",
 )
-from glider_jax.memory import MAX_FRAMES, CueMemory
+#: The paper's Gaussian updraft (eq. 5): w0 in m/s, x_c and y_c in m (north,
+#: east), spread in m^2 (a copy of glider_jax.GaussianUpdraft's defaults).
+PAPER_UPDRAFT: dict[str, float] = {"w0": 8.0, "x_c": 0.0, "y_c": 0.0,
+                                   "spread": 2500.0}
 
 _R = 50.0 * math.sqrt(2.0)
 #: The eight evaluation starts (paper Fig. 6; docs/study.md, Starts), m (north,
@@ -50,8 +60,8 @@ LEARNERS: tuple[str, ...] = ("td3", "shac")
 SHAC_STEPS = 65_536
 SHAC_CHUNK_STEPS = 8_192
 SHAC_LOG_INTERVAL = 4_096
-#: Most past frames an actor may remember (glider_jax.memory.MAX_FRAMES).
-MAX_MEMORY_FRAMES = MAX_FRAMES
+#: Most past frames an actor may remember (a copy of glider_jax.memory.MAX_FRAMES).
+MAX_MEMORY_FRAMES = 16
 #: Most validation flights per agent (StudySpec.validation_headings).
 MAX_VALIDATION_HEADINGS = 64
 #: The training airs a study may use (StudySpec.air).
@@ -115,6 +125,10 @@ def eval_params(start, live: Sequence[str],
                 fixed: np.ndarray | None = None) -> EnvParams:
     """EnvParams of a flight from ``start`` (m) with ``live`` cues; the others
     show ``fixed`` (obs units, default 0). Every flight of the study starts here."""
+    import numpy as np
+
+    from glider_jax import cue_mask_from_names, make_env_params
+
     return make_env_params(start_x=start[0], start_y=start[1],
                            cue_mask=cue_mask_from_names(live),
                            cue_fixed=np.zeros(len(CUE_NAMES)) if fixed is None
@@ -255,12 +269,16 @@ def with_memory(env, spec: StudySpec):
     gives them past frames (StudySpec.memory_frames), else itself."""
     if spec.memory_frames == 0:
         return env
+    from glider_jax import CueMemory
+
     return CueMemory(env, frames=spec.memory_frames, last_action=False)
 
 
 def flight_env(spec: StudySpec):
     """The env a study's policies fly in for validation and evaluation:
     SoaringEnv with the spec's actor memory."""
+    from glider_jax import SoaringEnv
+
     return with_memory(SoaringEnv(), spec)
 
 

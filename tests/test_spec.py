@@ -1,0 +1,25 @@
+"""sweeps.spec imports no simulator, so it keeps copies of a few of glider_jax's
+constants: each copy equals its original."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import glider_jax
+from glider_jax import memory
+from sweeps import spec
+
+
+def test_cue_names_are_the_simulators():
+    assert spec.CUE_NAMES == glider_jax.CUE_NAMES
+    assert spec.ALL_CUES == glider_jax.CUE_NAMES
+
+
+def test_max_memory_frames_is_cue_memorys_limit():
+    assert spec.MAX_MEMORY_FRAMES == memory.MAX_FRAMES
+
+
+def test_paper_updraft_is_gaussian_updrafts_defaults():
+    fields = {f.name: getattr(glider_jax.GaussianUpdraft(), f.name)
+              for f in dataclasses.fields(glider_jax.GaussianUpdraft)}
+    assert spec.PAPER_UPDRAFT == fields
