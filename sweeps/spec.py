@@ -149,16 +149,21 @@ class AgentSpec:
 class StudySpec:
     """A preset of the study: how long and how many agents to train.
 
+    The defaults are the paper preset's (``StudySpec()`` is PRESETS["paper"]);
+    every other preset lists only what it changes, so a default lives here alone.
+
     total_steps: environment steps (1 s each) per agent; chunk_steps: steps per
     compiled chunk (a checkpoint and a progress update after each); hidden: the
     actor and critic MLP widths; seed: the root of every random choice.
     """
 
-    preset: str
-    total_steps: int
-    chunk_steps: int
-    s0_seeds: int
-    s4_seeds: int
+    preset: str = "paper"
+    total_steps: int = 35_000
+    chunk_steps: int = 5_000
+    #: The paper's 3 S0 seeds kept an all-cue agent above 6,400 J/kg for 79 %
+    #: of the seed triples measured, 7 for 99 % (docs/study.md).
+    s0_seeds: int = 7
+    s4_seeds: int = 3
     hidden: tuple[int, ...] = (64, 64)
     log_interval: int = 1000
     seed: int = 0
@@ -172,7 +177,9 @@ class StudySpec:
     optimum_restarts: int = 32
     optimum_iterations: int | None = None
     optimum_fine_iterations: int | None = None
-    train_heading_spread_deg: float = 0.0
+    #: Training starts head within +-this of +x, in degrees: anywhere on the
+    #: circle (beyond the paper, whose S0 start heads along +x: 0 restores it).
+    train_heading_spread_deg: float = 180.0
     #: The critics' observation (agents.TD3Config.critic): "privileged" (the
     #: 12 cues unmasked and the altitude, glider_jax.SoaringEnv.critic_observation)
     #: or "symmetric" (the actor's own cues, as in the paper).
@@ -211,18 +218,11 @@ class StudySpec:
         if not 0.0 <= spread <= 180.0:
             raise ValueError(f"train_heading_spread_deg = {spread!r} is out of range;"
                              " allowed: 0 to 180 (degrees)")
-        if self.air not in AIRS:
-            raise ValueError(f"air = {self.air!r} is unknown; allowed: "
-                             f"{', '.join(AIRS)}")
-        if self.critic not in CRITICS:
-            raise ValueError(f"critic = {self.critic!r} is unknown; allowed: "
-                             f"{', '.join(CRITICS)}")
-        if self.learner not in LEARNERS:
-            raise ValueError(f"learner = {self.learner!r} is unknown; allowed: "
-                             f"{', '.join(LEARNERS)}")
-        if self.group not in GROUPS:
-            raise ValueError(f"group = {self.group!r} is unknown; allowed: "
-                             f"{', '.join(GROUPS)}")
+        for name, allowed in (("air", AIRS), ("critic", CRITICS),
+                              ("learner", LEARNERS), ("group", GROUPS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} = {getattr(self, name)!r} is unknown; "
+                                 f"allowed: {', '.join(allowed)}")
         if not 0 <= self.memory_frames <= MAX_MEMORY_FRAMES:
             raise ValueError(f"memory_frames = {self.memory_frames!r} is out of "
                              f"range; allowed: 0 to {MAX_MEMORY_FRAMES}")
@@ -282,31 +282,32 @@ def flight_env(spec: StudySpec):
     return with_memory(SoaringEnv(), spec)
 
 
+#: What a preview preset (quick, full-quick) changes: one training start, a
+#: metrics row per 500 steps and a shorter B2 search.
+_PREVIEW: dict[str, object] = {
+    "s4_train_starts": (S0_TRAIN_START,), "log_interval": 500,
+    "optimum_restarts": 8, "optimum_iterations": 40, "optimum_fine_iterations": 10}
+#: What a test preset (tiny, full-tiny) changes: tiny nets, short chunks, one
+#: training start, two evaluation starts (0 and 4, for Fig. 14), a token B2.
+_TEST: dict[str, object] = {
+    "chunk_steps": 200, "hidden": (16, 16), "log_interval": 100,
+    "s4_train_starts": (S0_TRAIN_START,), "eval_starts": (0, 4),
+    "optimum_restarts": 1, "optimum_iterations": 2, "optimum_fine_iterations": 1}
+
 PRESETS: dict[str, StudySpec] = {
-    # The paper's scale, 9 combos x 3 starts x 3 seeds, and 7 S0 seeds (the
-    # paper's 3 kept an all-cue agent above 6,400 J/kg for 79 % of the seed
-    # triples measured, 7 for 99 %: docs/study.md), 88 agents, an even split
-    # over 2, 4 or 8 devices. Training starts head anywhere on the circle (beyond
-    # the paper: its S0 start heads along +x; --train-heading-spread-deg 0
-    # restores that), see README.
-    "paper": StudySpec("paper", total_steps=35_000, chunk_steps=5_000, s0_seeds=7,
-                       s4_seeds=3, train_heading_spread_deg=180.0),
+    # The paper's scale, 9 combos x 3 starts x 3 seeds and 7 S0 seeds, 88 agents,
+    # an even split over 2, 4 or 8 devices: StudySpec's defaults, see README.
+    "paper": StudySpec(),
     # A preview in under 10 minutes: 3 all-cue agents and the paper's top three
     # S4 cue sets (3 seeds each, one training start), trained long enough to soar
     # (12 agents: an even split over 2 or 4 devices).
-    "quick": StudySpec("quick", total_steps=20_000, chunk_steps=5_000, s0_seeds=3,
-                       s4_seeds=3, log_interval=500,
-                       s4_combos=(("tau", "V_w"), ("tau", "a_w"), ("tau",)),
-                       s4_train_starts=(S0_TRAIN_START,), optimum_restarts=8,
-                       optimum_iterations=40, optimum_fine_iterations=10,
-                       train_heading_spread_deg=180.0),
+    "quick": dataclasses.replace(
+        StudySpec(), preset="quick", total_steps=20_000, s0_seeds=3,
+        s4_combos=(("tau", "V_w"), ("tau", "a_w"), ("tau",)), **_PREVIEW),
     # For the end-to-end tests: a handful of agents, a few chunks.
-    "tiny": StudySpec("tiny", total_steps=600, chunk_steps=200, s0_seeds=2,
-                      s4_seeds=2, hidden=(16, 16), log_interval=100,
-                      s4_combos=(("tau",), ("tau", "V_w")),
-                      s4_train_starts=((-50.0, -50.0),), eval_starts=(0, 4),
-                      optimum_restarts=1, optimum_iterations=2,
-                      optimum_fine_iterations=1, train_heading_spread_deg=180.0),
+    "tiny": dataclasses.replace(
+        StudySpec(), preset="tiny", total_steps=600, s0_seeds=2, s4_seeds=2,
+        s4_combos=(("tau",), ("tau", "V_w")), **_TEST),
 }
 
 
@@ -319,29 +320,19 @@ FULL_STEPS = 30_000
 #: and "full-tiny". Its actors have no memory (memory_frames 0) and validate
 #: along 8 headings: docs/full-run was trained before StudySpec.memory_frames and
 #: validation_headings, and this keeps it reproducible.
+_FULL = dataclasses.replace(
+    StudySpec(), preset="full", total_steps=FULL_STEPS, s0_seeds=0,
+    s4_combos=full_cue_sets(), update_every=2, buffer_size=FULL_STEPS, group="B1",
+    memory_frames=0, validation_headings=8)
 FULL_PRESETS: dict[str, StudySpec] = {
-    "full": StudySpec("full", total_steps=FULL_STEPS, chunk_steps=5_000,
-                      s0_seeds=0, s4_seeds=3, s4_combos=full_cue_sets(),
-                      train_heading_spread_deg=180.0, update_every=2,
-                      buffer_size=FULL_STEPS, group="B1", memory_frames=0,
-                      validation_headings=8),
+    "full": _FULL,
     # Every output at a small budget: 91 sets x 1 start x 2 seeds (intervals
     # need two agents a set), 10k steps.
-    "quick": StudySpec("full-quick", total_steps=10_000, chunk_steps=5_000,
-                       s0_seeds=0, s4_seeds=2, s4_combos=full_cue_sets(),
-                       s4_train_starts=(S0_TRAIN_START,), log_interval=500,
-                       optimum_restarts=8, optimum_iterations=40,
-                       optimum_fine_iterations=10, train_heading_spread_deg=180.0,
-                       update_every=2, buffer_size=10_000, group="B1",
-                       memory_frames=0, validation_headings=8),
+    "quick": dataclasses.replace(_FULL, preset="full-quick", total_steps=10_000,
+                                 s4_seeds=2, buffer_size=10_000, **_PREVIEW),
     # For the end-to-end test: every set, tiny nets, two chunks.
-    "tiny": StudySpec("full-tiny", total_steps=400, chunk_steps=200, s0_seeds=0,
-                      s4_seeds=2, hidden=(16, 16), log_interval=100,
-                      s4_combos=full_cue_sets(), s4_train_starts=(S0_TRAIN_START,),
-                      eval_starts=(0, 4), optimum_restarts=1, optimum_iterations=2,
-                      optimum_fine_iterations=1, train_heading_spread_deg=180.0,
-                      update_every=2, buffer_size=400, group="B1",
-                      memory_frames=0, validation_headings=8),
+    "tiny": dataclasses.replace(_FULL, preset="full-tiny", total_steps=400,
+                                s4_seeds=2, buffer_size=400, **_TEST),
 }
 
 

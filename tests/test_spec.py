@@ -23,3 +23,10 @@ def test_paper_updraft_is_gaussian_updrafts_defaults():
     fields = {f.name: getattr(glider_jax.GaussianUpdraft(), f.name)
               for f in dataclasses.fields(glider_jax.GaussianUpdraft)}
     assert spec.PAPER_UPDRAFT == fields
+
+
+def test_the_paper_preset_is_study_specs_defaults():
+    """StudySpec's defaults are the one set; the other presets change a few."""
+    assert spec.PRESETS["paper"] == spec.StudySpec()
+    assert spec.preset("tiny").eval_starts == (0, 4)
+    assert spec.FULL_PRESETS["tiny"].group == spec.FULL_PRESETS["full"].group == "B1"
