@@ -40,25 +40,6 @@ def use_all_cpu_cores() -> None:
         pass
 
 
-def add_options(parser: argparse.ArgumentParser) -> None:
-    """--distributed and its three settings, for any sub-command's parser."""
-    group = parser.add_argument_group(
-        "multi-host", "start the same command on every host (process); the run "
-        "folder must be on a filesystem all of them share")
-    group.add_argument("--distributed", action="store_true",
-                       help="one run over several processes (jax.distributed): "
-                            "give the three options below, or start it under a "
-                            "cluster manager jax detects (SLURM srun, Open MPI)")
-    group.add_argument("--coordinator", metavar="HOST:PORT", default=None,
-                       help="process 0's address and a free port, the same on "
-                            "every process (default: JAX_COORDINATOR_ADDRESS or "
-                            "the cluster manager's)")
-    group.add_argument("--num-processes", metavar="N", type=int, default=None,
-                       help="how many processes take part")
-    group.add_argument("--process-id", metavar="I", type=int, default=None,
-                       help="this process's number, 0 to N-1 (0 writes the files)")
-
-
 def _usage(message: str) -> Exception:
     """The CLI's UsageError (one line, exit status 2)."""
     return UsageError(message)
