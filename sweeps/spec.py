@@ -294,6 +294,7 @@ _TEST: dict[str, object] = {
     "s4_train_starts": (S0_TRAIN_START,), "eval_starts": (0, 4),
     "optimum_restarts": 1, "optimum_iterations": 2, "optimum_fine_iterations": 1}
 
+#: The paper study's presets, by --preset; the first is the default.
 PRESETS: dict[str, StudySpec] = {
     # The paper's scale, 9 combos x 3 starts x 3 seeds and 7 S0 seeds, 88 agents,
     # an even split over 2, 4 or 8 devices: StudySpec's defaults, see README.
@@ -324,6 +325,7 @@ _FULL = dataclasses.replace(
     StudySpec(), preset="full", total_steps=FULL_STEPS, s0_seeds=0,
     s4_combos=full_cue_sets(), update_every=2, buffer_size=FULL_STEPS, group="B1",
     memory_frames=0, validation_headings=8)
+#: B1's presets, by --preset; the first is the default.
 FULL_PRESETS: dict[str, StudySpec] = {
     "full": _FULL,
     # Every output at a small budget: 91 sets x 1 start x 2 seeds (intervals
@@ -387,9 +389,11 @@ def _kind(value) -> str:
     return type(value).__name__
 
 
-def preset(name: str, presets: dict[str, StudySpec] = PRESETS) -> StudySpec:
-    """The named preset (of ``presets``: PRESETS or FULL_PRESETS); ValueError
-    listing the allowed names otherwise."""
+def preset(name: str | None, presets: dict[str, StudySpec] = PRESETS) -> StudySpec:
+    """The named preset (of ``presets``: PRESETS or FULL_PRESETS; None: the first,
+    the command line's default); ValueError listing the allowed names otherwise."""
+    if name is None:
+        name = next(iter(presets))
     if name not in presets:
         raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(presets)}")
     return presets[name]

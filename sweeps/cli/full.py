@@ -24,7 +24,7 @@ def full_spec(args: argparse.Namespace) -> StudySpec:
     """The preset named, or the resumed run's own spec (which must agree)."""
     if args.resume is None:
         try:
-            return preset(args.preset or "full", FULL_PRESETS)
+            return preset(args.preset, FULL_PRESETS)
         except ValueError as err:
             raise UsageError(f"--preset: {err}") from err
     own = RunDir.spec_of(args.resume) or {}

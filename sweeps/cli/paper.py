@@ -26,7 +26,7 @@ def _spec(args: argparse.Namespace) -> StudySpec:
     if own is not None and name is None:
         name = own.get("preset")
     try:
-        spec = preset(name or "paper")
+        spec = preset(name)
     except ValueError as err:
         raise UsageError(f"--preset: {err}") from err
     if own is not None and own.get("preset") == spec.preset:

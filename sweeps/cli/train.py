@@ -86,7 +86,7 @@ def _steps(args: argparse.Namespace, base: StudySpec) -> tuple[int, int]:
 
 def train_spec(args: argparse.Namespace) -> StudySpec:
     """The paper preset's S4 settings with the one cue set, start and seeds."""
-    learner = args.learner or "td3"
+    learner = args.learner or preset("paper").learner
     base = _learner_base(learner)
     steps, chunk = _steps(args, base)
     start = (S0_TRAIN_START if args.train_start is None
