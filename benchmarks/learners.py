@@ -101,6 +101,19 @@ def eight_start_means(spec, policy) -> list[float]:
     return np.asarray(ret)[..., 0].mean(axis=1).tolist()
 
 
+def _progress(row: dict) -> str:
+    """One chunk's line: the seeds' eight-start R, the time, SHAC's gradients."""
+    import numpy as np
+
+    r = row["mean_R_per_seed"]
+    line = (f"{row['steps']:7d} steps: median {np.median(r):6.0f} best "
+            f"{max(r):6.0f} worst {min(r):6.0f} (train {row['train_s']:.0f} s)")
+    if "grad_norm_mean" not in row:
+        return line
+    return (f"{line}  grad norm {row['grad_norm_mean']:.2f} (max "
+            f"{row['grad_norm_max']:.1f}) clipped {row['clip_fraction']:.2f}")
+
+
 def _gradient_stats(metrics) -> dict:
     """SHAC's gradient statistics over a chunk's rows and seeds ({} for TD3)."""
     import numpy as np
@@ -139,12 +152,7 @@ def run(cues: str, learner: str, args, mesh) -> dict:
         row = {"steps": (k + 1) * spec.chunk_steps, "train_s": train_s,
                "mean_R_per_seed": per_seed, **_gradient_stats(metrics)}
         rows.append(row)
-        extra = (f"  grad norm {row['grad_norm_mean']:.2f} (max "
-                 f"{row['grad_norm_max']:.1f}) clipped {row['clip_fraction']:.2f}"
-                 if "grad_norm_mean" in row else "")
-        print(f"  {learner:4s} {cues:8s} {row['steps']:7d} steps: median "
-              f"{np.median(per_seed):6.0f} best {max(per_seed):6.0f} worst "
-              f"{min(per_seed):6.0f} (train {train_s:.0f} s){extra}", flush=True)
+        print(f"  {learner:4s} {cues:8s} {_progress(row)}", flush=True)
     return {"cues": cues, "learner": learner, "config": cfg.to_dict(),
             "rows": rows}
 

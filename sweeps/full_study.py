@@ -13,12 +13,9 @@ redoes none and a killed one continues from its newest checkpoint.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import jax
 
 from sweeps.analysis import combinatorial_figures, combinatorial_report
-from sweeps.distributed import is_main
 from sweeps.spec import StudySpec, flight_env
 from sweeps.stages import select
 from sweeps.stages.fly import fly, rows
@@ -27,19 +24,14 @@ from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies, read_selection
 from sweeps.storage.results import write_csv
 from sweeps.storage.rundir import RunDir
-from sweeps.study import AGENTS, optimum_stage, record_devices, run_stage, train_stage
+from sweeps.study import AGENTS, run_stages, study_stages
 
 
 def run_full(run: RunDir, spec: StudySpec, on_chunk=None) -> None:
     """Run (or continue) every stage of B1 in ``run``'s folder."""
-    record_devices(run)
-    run_stage(run, "train", lambda: train_stage(run, spec, on_chunk))
-    run_stage(run, "evaluate", lambda: evaluate_stage(run, spec))
-    run_stage(run, "optimum", lambda: optimum_stage(run, spec))
-    run_stage(run, "figures",
-              lambda: is_main() and combinatorial_figures.make_all(Path(run.path)))
-    run_stage(run, "report",
-              lambda: is_main() and combinatorial_report.write_report(Path(run.path)))
+    run_stages(run, study_stages(run, spec, on_chunk, evaluate_stage,
+                                 combinatorial_figures.make_all,
+                                 combinatorial_report.write_report))
 
 
 def evaluate_stage(run: RunDir, spec: StudySpec) -> None:

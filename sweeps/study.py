@@ -63,21 +63,38 @@ def record_devices(run: RunDir) -> None:
     run.save()
 
 
+Stage = tuple[str, Callable[[], object]]
+
+
+def study_stages(run: RunDir, spec: StudySpec, on_chunk, evaluate, draw,
+                 write_report, extra: tuple[Stage, ...] = ()) -> list[Stage]:
+    """A study's stages in order: train, ``evaluate(run, spec)``, B2, the
+    figures (``draw(path)``), ``extra``, the report (``write_report(path)``);
+    drawing and writing on process 0."""
+    return [("train", lambda: train_stage(run, spec, on_chunk)),
+            ("evaluate", lambda: evaluate(run, spec)),
+            ("optimum", lambda: optimum_stage(run, spec)),
+            ("figures", lambda: is_main() and draw(Path(run.path))),
+            *extra,
+            ("report", lambda: is_main() and write_report(Path(run.path)))]
+
+
+def run_stages(run: RunDir, stages: list[Stage]) -> None:
+    """Record the devices, then do every stage the manifest has not done."""
+    record_devices(run)
+    for name, do in stages:
+        run_stage(run, name, do)
+
+
 def run_paper(run: RunDir, spec: StudySpec,
               on_chunk: Callable[[int], None] | None = None) -> None:
     """Run (or continue) every stage of the study in ``run``'s folder."""
-    record_devices(run)
-    run_stage(run, "train", lambda: train_stage(run, spec, on_chunk))
-    run_stage(run, "evaluate", lambda: _evaluate(run, spec))
-    run_stage(run, "optimum", lambda: optimum_stage(run, spec))
-    run_stage(run, "figures",
-              lambda: is_main() and figures.make_all(Path(run.path)))
     # Tens of seconds of drawing: not in the quick tests; one process flies it, so
     # not in a multi-process run (its flights would need every process).
-    if spec.preset != "tiny" and not is_multiprocess():
-        run_stage(run, "animation", lambda: _animation(run, spec))
-    run_stage(run, "report",
-              lambda: is_main() and report.write_report(Path(run.path)))
+    animate = spec.preset != "tiny" and not is_multiprocess()
+    extra = (("animation", lambda: _animation(run, spec)),) if animate else ()
+    run_stages(run, study_stages(run, spec, on_chunk, _evaluate, figures.make_all,
+                                 report.write_report, extra))
 
 
 def run_train(run: RunDir, spec: StudySpec,

@@ -297,6 +297,39 @@ def _preview(spec: dict) -> list[str]:
             "`glider-sweep paper --preset paper`.", ""]
 
 
+#: S1 and S2 (Figs. 8 and 10): heading, what a row is, the baseline row, the
+#: column's name, the paper's named cues, and whether the table ranks up.
+MASKING_SECTIONS = {
+    "s1_missing": (
+        "Fig. 8: one cue missing (S1)",
+        "The all-cue agent with one cue held at each of the five fixed values; "
+        "R_avg = mean over the five, then mean (and max) over the starts. Ranked "
+        "from the most harmful loss (lowest R) down; the paper names its three "
+        "most harmful (section 3.1).", "all live", "cue held",
+        paper.S1_MOST_HARMFUL, True),
+    "s2_single": (
+        "Fig. 10: one cue live (S2)",
+        "The all-cue agent with only this cue live, the other 11 held at one fixed "
+        "value; R = the best of the five, then mean (and max) over the starts. "
+        "Baseline: all 12 held. Ranked best first; the paper names the two single "
+        "cues that guide soaring (section 3.2).", "none", "cue live",
+        paper.S2_EFFECTIVE, False),
+}
+
+
+def _masking_section(summary: dict, key: str) -> list[str]:
+    """The heading and introduction of S1's or S2's section."""
+    title, intro, *_ = MASKING_SECTIONS[key]
+    return [f"## {title}, R in J/kg over the evaluation starts", "", intro, ""]
+
+
+def _masking_table(summary: dict, key: str) -> list[str]:
+    """S1's or S2's ranked table, with the spread over the S0 seeds."""
+    _, _, baseline, column, named, ascending = MASKING_SECTIONS[key]
+    return _ranked_table(summary[key], baseline, column, named, ascending=ascending,
+                         spread=summary.get("masking_by_seed", {}).get(key))
+
+
 def read_results(run_path: Path) -> Results:
     """results.json, or, where a copy ships without it (docs/paper-run), the
     same record rebuilt from results.csv (the rows it was computed from)."""
@@ -321,25 +354,10 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
         *_stage_times(manifest.stage_seconds), "",
         "## Protocol", "", _protocol(manifest.spec), "",
         "## Frames", "", paper.FRAME_NOTE, "",
-        "## Fig. 8: one cue missing (S1), R in J/kg over the evaluation starts", "",
-        "The all-cue agent with one cue held at each of the five fixed values; "
-        "R_avg = mean over the five, then mean (and max) over the starts. Ranked "
-        "from the most harmful loss (lowest R) down; the paper names its three "
-        "most harmful (section 3.1).", "",
-        *_seed_spread(summary), "",
-        *_ranked_table(summary["s1_missing"], "all live", "cue held",
-                       paper.S1_MOST_HARMFUL, ascending=True,
-                       spread=summary.get("masking_by_seed", {}).get("s1_missing")),
-        "",
-        "## Fig. 10: one cue live (S2), R in J/kg over the evaluation starts", "",
-        "The all-cue agent with only this cue live, the other 11 held at one fixed "
-        "value; R = the best of the five, then mean (and max) over the starts. "
-        "Baseline: all 12 held. Ranked best first; the paper names the two single "
-        "cues that guide soaring (section 3.2).", "",
-        *_ranked_table(summary["s2_single"], "none", "cue live",
-                       paper.S2_EFFECTIVE, ascending=False,
-                       spread=summary.get("masking_by_seed", {}).get("s2_single")),
-        "",
+        *_masking_section(summary, "s1_missing"), *_seed_spread(summary), "",
+        *_masking_table(summary, "s1_missing"), "",
+        *_masking_section(summary, "s2_single"),
+        *_masking_table(summary, "s2_single"), "",
         "## Table 5: pairs by masking (S3), R in J/kg over the eight starts", "",
         *_table5(summary), "",
         "## Fig. 16: retrained combinations (S4), R in J/kg over the eight starts",
