@@ -24,6 +24,7 @@ from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies, read_selection
 from sweeps.storage.results import write_csv
 from sweeps.storage.rundir import RunDir
+from sweeps.storage.schema import RESULTS_CSV
 from sweeps.study import AGENTS, run_stages, study_stages
 
 
@@ -42,6 +43,6 @@ def evaluate_stage(run: RunDir, spec: StudySpec) -> None:
     batch = own_cue_flights(table, range(len(table)), spec.group, spec.eval_starts)
     key = jax.random.fold_in(jax.random.PRNGKey(spec.seed), 10_000)
     flown = fly(policy, batch, key, env=flight_env(spec), label=spec.group)
-    write_csv(run.path / "results.csv",
+    write_csv(run.path / RESULTS_CSV,
               select.with_selection(rows(batch, flown, table), chosen),
               overwrite=True)

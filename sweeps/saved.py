@@ -9,11 +9,11 @@ from glider_jax.sharding import stack_trees
 from sweeps.spec import AgentSpec, eval_params, flight_env
 from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies, read_spec
+from sweeps.storage.schema import agents_folder
 
 
 def _agents_folder(run_dir: str | Path) -> Path:
-    path = Path(run_dir)
-    return path / "agents" if (path / "agents").is_dir() else path
+    return agents_folder(Path(run_dir))
 
 
 def load_agents(run_dir: str | Path) -> tuple[agents.Policy, list[AgentSpec]]:

@@ -13,10 +13,14 @@ from sweeps.spec import EVAL_STARTS, PRESETS, StudySpec, eval_start_index
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.results import read_csv
 from sweeps.storage.schema import (
+    AGENTS,
+    FIGURES,
     OPTIMUM,
     OPTIMUM_CSV,
+    REPORT,
     RESULTS_CSV,
     RESULTS_JSON,
+    TRAJECTORIES,
     Manifest,
     Results,
 )
@@ -160,20 +164,20 @@ def _s4_table(summary: dict, optimum: np.ndarray) -> list[str]:
 
 def _files(run_path: Path) -> list[str]:
     """What this run folder holds, as written, and what a copy may lack."""
-    rows = [("results.csv", "every rollout, one row per flight"),
-            ("results.json", "the rows and every summary of this report"),
-            ("trajectories.npz", "the reference, S4 and B3 flights, per step"),
-            ("optimum/optimum.csv", "B2 per evaluation start"),
-            ("agents/", "the kept policies (`glider-sweep evaluate`, "
+    rows = [(RESULTS_CSV, "every rollout, one row per flight"),
+            (RESULTS_JSON, "the rows and every summary of this report"),
+            (TRAJECTORIES, "the reference, S4 and B3 flights, per step"),
+            (f"{OPTIMUM}/{OPTIMUM_CSV}", "B2 per evaluation start"),
+            (f"{AGENTS}/", "the kept policies (`glider-sweep evaluate`, "
                         "`sweeps.load_agents`)"),
-            ("figures/", "the figures")]
+            (f"{FIGURES}/", "the figures")]
     lines = []
     for name, what in rows:
         path = run_path / name.rstrip("/")
-        if name == "results.csv" and path.is_file():
+        if name == RESULTS_CSV and path.is_file():
             n = sum(1 for _ in path.open()) - 1
             what += f" ({n} rows)"
-        if name == "figures/" and path.is_dir():
+        if name == f"{FIGURES}/" and path.is_dir():
             made = sorted(p.name for p in path.iterdir() if p.suffix in (".png",
                                                                         ".gif"))
             what += f": {', '.join(made)}"
@@ -379,6 +383,6 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
               *_yardsticks(summary, optimum), "",
               "## Where we agree and where we differ", "", *_verdicts(summary),
               "", "## Files", "", *_files(out), ""]
-    path = out / "report.md"
+    path = out / REPORT
     atomic_write_text(path, "\n".join(lines))
     return path

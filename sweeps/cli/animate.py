@@ -11,8 +11,7 @@ import jax
 from sweeps.errors import UsageError
 from sweeps.spec import EVAL_STARTS, cue_label, flight_env
 from sweeps.storage.rundir import read_json
-
-AGENTS = "agents"
+from sweeps.storage.schema import RESULTS_JSON, agents_folder
 
 
 def parse_start(text: str) -> tuple[int, ...]:
@@ -53,7 +52,7 @@ def check_out(out: Path) -> None:
 
 def default_agent(run: Path) -> int:
     """The all-cue agent (S0's kept seed): results.json's best_s0_agent."""
-    results = run / "results.json"
+    results = run / RESULTS_JSON
     if not results.is_file():
         raise UsageError(f"{run} has no results.json to name the all-cue agent; "
                          "allowed: a finished run folder, or give --agent N")
@@ -82,7 +81,7 @@ def cmd_animate(args: argparse.Namespace) -> None:
     if not args.run.is_dir():
         raise UsageError(f"run folder {args.run} does not exist; allowed: a folder "
                          "made by glider-sweep paper")
-    folder = args.run / AGENTS if (args.run / AGENTS).is_dir() else args.run
+    folder = agents_folder(args.run)
     agent = default_agent(args.run) if args.agent is None else args.agent
     check_agent(folder, agent)
     from sweeps.analysis.animation import fly_agent, render

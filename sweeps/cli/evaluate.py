@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -17,6 +16,7 @@ from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
 from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import write_csv
+from sweeps.storage.schema import agents_folder
 
 UPDRAFT_FIELDS = ("w0", "x_c", "y_c", "spread")
 
@@ -80,10 +80,6 @@ def parse_cues(text: str) -> tuple[str, ...] | None:
     return names
 
 
-def _folder(path: Path) -> Path:
-    return path / "agents" if (path / "agents").is_dir() else path
-
-
 def cmd_evaluate(args: argparse.Namespace) -> None:
     """Fly each saved agent from the starts in the updraft (or in an S5 air
     condition, its random air drawn per start as S5 draws it); write one CSV."""
@@ -96,7 +92,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     if not args.out.parent.is_dir():
         raise UsageError(f"--out {args.out}: folder {args.out.parent} does not "
                          "exist; allowed: a new file in an existing folder")
-    policy, table, spec = load_policies(_folder(args.checkpoint), learner_config)
+    policy, table, spec = load_policies(agents_folder(args.checkpoint), learner_config)
     batch = RolloutBatch()
     key = None if condition is None else robust.condition_key(0, condition.name)
     for a, agent in enumerate(table):

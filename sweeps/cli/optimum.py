@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from sweeps.errors import UsageError
+from sweeps.storage.schema import OPTIMUM_CSV
 
 
 def cmd_optimum(args: argparse.Namespace) -> None:
@@ -14,7 +15,7 @@ def cmd_optimum(args: argparse.Namespace) -> None:
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out} is not a folder; allowed: a new or an "
                          "existing folder without optimum.csv")
-    if (args.out / "optimum.csv").exists():
+    if (args.out / OPTIMUM_CSV).exists():
         raise UsageError(f"{args.out / 'optimum.csv'} already exists; choose a new "
                          "--out")
     from sweeps.distributed import is_main

@@ -19,11 +19,16 @@ from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies, read_agents
 from sweeps.storage.results import read_csv, write_csv, write_json
 from sweeps.storage.rundir import RunDir
-from sweeps.storage.schema import robust_built_on
+from sweeps.storage.schema import (
+    CONDITIONS,
+    OPTIMUM_CSV,
+    ROBUST_CSV,
+    agents_folder,
+    robust_built_on,
+)
 from sweeps.study import record_devices
 
 COMMAND = "robust"
-CONDITIONS = "conditions"
 
 
 def parse_conditions(text: str) -> tuple[str, ...]:
@@ -39,10 +44,6 @@ def parse_conditions(text: str) -> tuple[str, ...]:
     return ("paper",) + tuple(n for n in names if n != "paper")
 
 
-def _folder(path: Path) -> Path:
-    return path / "agents" if (path / "agents").is_dir() else path
-
-
 def cmd_robust(args: argparse.Namespace) -> None:
     """Fly every condition into a new folder (--out) or continue one (--resume)."""
     if args.resume is not None:
@@ -53,7 +54,7 @@ def cmd_robust(args: argparse.Namespace) -> None:
             raise UsageError("RUN_DIR and --out DIR are required for a new folder "
                              "(or --resume DIR alone); allowed: a run folder with "
                              "saved agents and a new folder")
-        read_agents(_folder(args.run))  # refuses a folder without agents, early
+        read_agents(agents_folder(args.run))  # refuses a folder without agents, early
         own = [n for n in (args.own_optimum or "").split(",") if n.strip()]
         if own:
             parse_conditions(",".join(own))  # refuses unknown names
@@ -72,7 +73,8 @@ def cmd_robust(args: argparse.Namespace) -> None:
     record_devices(run)
     if is_main():
         print(f"folder: {run.path}", file=sys.stderr)
-    policy, table, run_spec = load_policies(_folder(Path(spec["run"])), learner_config)
+    policy, table, run_spec = load_policies(agents_folder(Path(spec["run"])),
+                                            learner_config)
     env = flight_env(run_spec)
     by_name = {c.name: c for c in robust.CONDITIONS}
     for name in spec["conditions"]:
@@ -128,8 +130,8 @@ def _optimum_from(folder: Path, name: str) -> np.ndarray:
     """B2 of condition ``name`` from an earlier robust folder: its
     conditions/NAME.json, or the rows of its optimum.csv (a committed run)."""
     file = folder / CONDITIONS / f"{name}.json"
-    if not file.is_file() and (folder / "optimum.csv").is_file():
-        rows = [r for r in read_csv(folder / "optimum.csv") if r["condition"] == name]
+    if not file.is_file() and (folder / OPTIMUM_CSV).is_file():
+        rows = [r for r in read_csv(folder / OPTIMUM_CSV) if r["condition"] == name]
         if len(rows) == len(EVAL_STARTS):
             rows.sort(key=lambda r: int(r["eval_start"]))
             return np.asarray([float(r["R"]) for r in rows])
@@ -147,11 +149,11 @@ def _write_outputs(run: RunDir, spec: dict) -> None:
         rows += read_csv(run.path / CONDITIONS / f"{name}.csv")
         optimum[name] = np.asarray(json.loads(
             (run.path / CONDITIONS / f"{name}.json").read_text())["optimum_R"])
-    write_csv(run.path / "robust.csv", rows, overwrite=True)
+    write_csv(run.path / ROBUST_CSV, rows, overwrite=True)
     opt_rows = [{"condition": n, "eval_start": s, "start_x": EVAL_STARTS[s][0],
                  "start_y": EVAL_STARTS[s][1], "R": float(optimum[n][s])}
                 for n in names for s in range(len(EVAL_STARTS))]
-    write_csv(run.path / "optimum.csv", opt_rows,
+    write_csv(run.path / OPTIMUM_CSV, opt_rows,
               columns=("condition", "eval_start", "start_x", "start_y", "R"),
               overwrite=True)
     what = {c.name: c.what for c in robust.CONDITIONS}

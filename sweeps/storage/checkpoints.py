@@ -16,9 +16,9 @@ import numpy as np
 import agents
 from sweeps.distributed import is_main
 from sweeps.storage.atomic import atomic_path, collective_path
+from sweeps.storage.schema import TRAIN_METRICS
 
-CHECKPOINTS = "checkpoints"
-METRICS = "train_metrics"
+METRICS = TRAIN_METRICS
 
 
 def _name(k: int) -> str:

@@ -54,6 +54,10 @@ OPTIMUM_CSV = "optimum.csv"
 OPTIMUM_TRAJECTORIES = "optimum_trajectories.npz"
 SUMMARY = "summary.json"
 ROBUST_CSV = "robust.csv"
+CONDITIONS = "conditions"
+SELECTION = "selection"
+CHECKPOINTS = "checkpoints"
+TRAIN_METRICS = "train_metrics"
 ROBUST_FIGURE = "robust.png"
 FIGURES = "figures"
 REPORT = "report.md"
@@ -71,6 +75,12 @@ CONFIG_ADDED_LATER: dict[str, Any] = {"critic": "symmetric",
                                       "lr_final_fraction": None, "update_every": 1}
 #: The commands whose manifest spec is a study spec (sweeps.spec.StudySpec).
 STUDY_COMMANDS = ("paper", "full", "train")
+
+
+def agents_folder(path: Path) -> Path:
+    """The folder of saved agents: a run folder's ``agents/``, or ``path`` itself
+    when it is one."""
+    return path / AGENTS if (path / AGENTS).is_dir() else path
 
 
 def schema_of(record: dict) -> int:
