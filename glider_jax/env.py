@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -315,7 +316,10 @@ class SoaringEnv:
         """
         params = self.default_params if params is None else params.validate()
         dtype = state.flight.pos_ned.dtype
-        action = jnp.clip(jnp.asarray(action, dtype), -1.0, 1.0)
+        action = jnp.asarray(action, dtype)
+        # one (pitch, roll) pair: a scalar would broadcast to both setpoints
+        chex.assert_shape(action, (self.num_actions,))
+        action = jnp.clip(action, -1.0, 1.0)
         setpoints = action * jnp.stack([params.pitch_limit, params.roll_limit]
                                        ).astype(dtype)
         cues_before = self.cues(params, state)

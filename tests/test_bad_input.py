@@ -123,3 +123,15 @@ def test_the_paper_bounds_themselves_are_accepted():
     params = glider_jax.make_env_params(pitch_limit_deg=10.0, roll_limit_deg=60.0,
                                         physics_step_s=0.025)
     assert params.substeps == 40
+
+
+@pytest.mark.parametrize("action", [np.float32(0.5), np.zeros(3, np.float32),
+                                    np.zeros((1, 2), np.float32)])
+def test_step_refuses_an_action_that_is_not_one_setpoint_pair(action):
+    """An action must be (pitch, roll): a scalar would broadcast to both
+    setpoints and fly, so the step refuses it (chex) while tracing."""
+    env = SoaringEnv()
+    _, state = env.reset(KEY)
+    with pytest.raises(AssertionError, match="shape"):
+        env.step_env(KEY, state, action)
+    env.step_env(KEY, state, np.zeros(2, np.float32))  # the pair flies
