@@ -105,9 +105,9 @@ def test_training_stage_saves_a_non_final_kept_chunk(tiny_run, tmp_path):
     policies are the chosen chunks' snapshots, not the final state."""
     from sweeps import study
     from sweeps.stages.train import td3_config
-    from sweeps.storage.checkpoints import CHECKPOINTS
     from sweeps.storage.policies import load_policies, read_selection
     from sweeps.storage.rundir import RunDir
+    from sweeps.storage.schema import CHECKPOINTS
 
     spec = preset("tiny")
     n_chunks = spec.total_steps // spec.chunk_steps

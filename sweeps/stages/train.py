@@ -22,6 +22,7 @@ from sweeps.distributed import AGENT_AXIS, agent_mesh, sync, to_host
 from sweeps.spec import AgentSpec, StudySpec, eval_params, with_memory
 from sweeps.storage import checkpoints
 from sweeps.storage.progress import Progress
+from sweeps.storage.schema import CHECKPOINTS
 
 #: The agents of a device train as vmapped groups, one after another: at least
 #: this many groups, of at most MAX_GROUP_AGENTS agents each.
@@ -179,7 +180,7 @@ def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
     it is saved (the tests use it to stop a run between chunks). Returns (state,
     seconds of the first, compiling chunk).
     """
-    folder = run_path / checkpoints.CHECKPOINTS
+    folder = run_path / CHECKPOINTS
     checkpoints.remove_stale(folder)
     sync("train: stale checkpoints removed")  # then every process sees the same
     done = checkpoints.complete_chunks(folder)
