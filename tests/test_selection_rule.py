@@ -11,11 +11,17 @@
 - the validation flights are never the evaluation flights: with the updraft
   centred at the origin a flight is fixed, up to a rotation about the centre, by
   its distance from the centre and its heading relative to the bearing from the
-  centre, and no validation flight shares both with an evaluation flight.
+  centre, and no validation flight shares both with an evaluation flight; for
+  every allowed heading spread (a fine grid, and draws off it), every number of
+  headings and every training start, each validation start turned by minus its
+  heading is at least the documented margin (and 1 deg) from every evaluation
+  start, the headings stay near the drawn range, and the ones that were clear of
+  the evaluation flights before the rule are where they were.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import shutil
 
@@ -26,7 +32,14 @@ import pytest
 from agents.evaluate import Policy
 from agents.spaces import Scaling
 from sweeps.analysis import aggregate
-from sweeps.spec import EVAL_STARTS, PRESETS, preset
+from sweeps.spec import (
+    EVAL_STARTS,
+    MAX_VALIDATION_HEADINGS,
+    PRESETS,
+    S0_TRAIN_START,
+    S4_TRAIN_STARTS,
+    preset,
+)
 from sweeps.stages import select as selection
 from sweeps.stages.mask import own_cue_flights
 
@@ -208,3 +221,137 @@ def test_validation_headings_field():
             s.train_heading_spread_deg, s.validation_headings))
         np.testing.assert_allclose(np.diff(headings), 360.0 / s.validation_headings)
         assert headings.mean() == pytest.approx(0.0, abs=1e-9)
+
+
+#: The spreads checked (deg): every allowed value on a 1 deg grid, the ones
+#: between the evaluation rotations' multiples (22.5, 67.5, ...), the spreads the
+#: issue named (72, 120), a few near 0 and near the margin, and draws off the grid.
+SPREADS = np.unique(np.concatenate([
+    np.arange(0.0, 181.0), 22.5 * np.arange(1, 9), [72.0, 120.0],
+    [1e-3, 0.5, 4.999, 5.0, 5.001, 44.999, 45.001],
+    np.random.default_rng(25).uniform(0.0, 180.0, 40)]))
+#: The training starts of the spec (S0's and S4's), once each.
+TRAIN_STARTS = sorted({S0_TRAIN_START, *S4_TRAIN_STARTS})
+#: Evaluation-start positions (m), and their distance from the centre.
+EVAL_XY = np.array(EVAL_STARTS)
+EVAL_RADIUS = 50.0 * math.sqrt(2.0)
+
+
+def _turned_back(start, headings: np.ndarray) -> np.ndarray:
+    """Each flight's start (m) turned about the centre by minus its heading
+    (rad): where the same flight starts when it heads +x, (n, 2)."""
+    c, s = np.cos(-headings), np.sin(-headings)
+    x, y = start
+    return np.stack([c * x - s * y, s * x + c * y], axis=1)
+
+
+def _gap_to_eval_deg(points: np.ndarray) -> np.ndarray:
+    """Angle (deg) about the centre from each point to the nearest evaluation
+    start; the points lie on the evaluation starts' circle."""
+    np.testing.assert_allclose(np.hypot(*points.T), EVAL_RADIUS, rtol=1e-12)
+    cross = points[:, None, 0] * EVAL_XY[None, :, 1] - (
+        points[:, None, 1] * EVAL_XY[None, :, 0])
+    dot = points @ EVAL_XY.T
+    return np.degrees(np.abs(np.arctan2(cross, dot))).min(axis=1)
+
+
+def _all_headings(start) -> tuple[np.ndarray, list]:
+    """The validation headings (rad) of every spread of SPREADS and every number
+    1..MAX_VALIDATION_HEADINGS from ``start``, concatenated, and per config
+    (spread, n, headings)."""
+    configs = [(float(s), n, selection.validation_headings(float(s), n, start))
+               for s in SPREADS for n in range(1, MAX_VALIDATION_HEADINGS + 1)]
+    return np.concatenate([h for *_, h in configs]), configs
+
+
+@pytest.mark.parametrize("start", TRAIN_STARTS)
+def test_no_validation_flight_is_an_evaluation_flight(start):
+    """Every spread x every number of headings: each validation flight, turned
+    to head +x, starts at least the margin (>= 1 deg) from every evaluation
+    start; n flights (2 with a fixed heading)."""
+    assert math.hypot(*start) == pytest.approx(EVAL_RADIUS)
+    everything, configs = _all_headings(start)
+    gaps = _gap_to_eval_deg(_turned_back(start, everything))
+    assert selection.EVAL_MARGIN_DEG >= 1.0
+    assert gaps.min() >= selection.EVAL_MARGIN_DEG - 1e-6
+    for spread, n, headings in configs:
+        assert len(headings) == (2 if spread == 0.0 else n)
+    # Control: the old rule (n even headings, [0] at spread 0) flew evaluation
+    # flights, which this check sees.
+    old = np.concatenate([np.zeros(1), _even_deg(120.0, 3)])
+    assert _gap_to_eval_deg(_turned_back(start, np.radians(old))).min() < 1e-6
+
+
+def _even_deg(spread: float, n: int) -> np.ndarray:
+    """n headings (deg) evenly over +-spread: the centres of n equal parts."""
+    return -spread + 2.0 * spread / n * (np.arange(n) + 0.5)
+
+
+#: A fine grid of headings (deg) for the brute-force nearest allowed heading.
+FINE = np.arange(-180.0, 180.0, 0.01)
+
+
+@functools.cache
+def _fine_allowed(start) -> np.ndarray:
+    """Whether each heading of FINE from ``start`` is the margin or more from
+    every evaluation flight."""
+    gaps = _gap_to_eval_deg(_turned_back(start, np.radians(FINE)))
+    return gaps >= selection.EVAL_MARGIN_DEG - 1e-9
+
+
+def _brute_force_gap(start, even_deg: np.ndarray, half: float) -> np.ndarray:
+    """Distance (deg) from each heading to the nearest allowed heading of FINE,
+    within +-half if there is one there (else anywhere)."""
+    ok = _fine_allowed(start)
+    inside = ok & (np.abs(FINE) <= half + 1e-9)
+    pool = FINE[inside] if inside.any() else FINE[ok]
+    return np.abs(even_deg[:, None] - pool).min(axis=1)
+
+
+@pytest.mark.parametrize("start", [*TRAIN_STARTS, (70.0, 10.0)])
+@pytest.mark.parametrize("spread", [0.0, 0.5, 3.0, 7.0, 22.5, 44.0, 45.0, 46.0,
+                                    72.0, 90.0, 120.0, 135.0, 160.0, 180.0])
+def test_validation_headings_stay_near_the_drawn_ones(start, spread):
+    """Each heading is the even heading of the drawn range (with a fixed one, of
+    +-margin) where that is clear of the evaluation flights, else the nearest
+    clear one, within the range when it holds one; so from the spec's starts all
+    lie within +-max(spread, margin), symmetric about +x for even n. (70, 10) is
+    on the evaluation circle at a bearing off the 45 deg lattice."""
+    margin = selection.EVAL_MARGIN_DEG
+    half = spread or margin
+    for n in (1, 2, 3, 5, 8, 16, 17, 33, 64):
+        got = np.degrees(selection.validation_headings(spread, n, start))
+        even = _even_deg(spread, n) if spread else np.array([-margin, margin])
+        moved, best = np.abs(got - even), _brute_force_gap(start, even, half)
+        assert np.all(moved <= best + 1e-9), (n, got, even)  # none nearer
+        assert np.all(moved >= best - 0.011), (n, got, even)  # FINE's step
+        gap = _gap_to_eval_deg(_turned_back(start, np.radians(even)))
+        clear = gap >= margin - 1e-9
+        np.testing.assert_allclose(got[clear], even[clear], atol=1e-9)
+        if start in TRAIN_STARTS:
+            assert np.all(np.abs(got) <= max(spread, margin) + 1e-9), (n, got)
+            if n % 2 == 0 or spread == 0.0:
+                np.testing.assert_allclose(np.sort(got), -np.sort(got)[::-1],
+                                           atol=1e-9)
+
+
+@pytest.mark.parametrize(("spread", "n"), [(0.0, 16), (72.0, 8), (120.0, 3),
+                                           (90.0, 4), (45.0, 1), (180.0, 64)])
+def test_validation_batch_flies_no_evaluation_flight(spread, n):
+    """The flights sweeps.stages.select builds (S0 and every S4 training start):
+    each agent's from its own start, none an evaluation flight turned."""
+    import dataclasses
+
+    spec = dataclasses.replace(PRESETS["tiny"], train_heading_spread_deg=spread,
+                               validation_headings=n,
+                               s4_train_starts=S4_TRAIN_STARTS)
+    table = spec.agents()
+    batch = selection.validation_batch(spec, table)
+    per_agent = 2 if spread == 0.0 else n
+    assert len(batch) == len(table) * per_agent
+    for k, p in enumerate(batch.params):
+        start = table[batch.agent_index[k]].train_start
+        assert (float(p.start_x), float(p.start_y)) == start
+        assert float(p.start_heading_spread) == 0.0
+        turned = _turned_back(start, np.array([float(p.start_heading)]))
+        assert _gap_to_eval_deg(turned)[0] >= selection.EVAL_MARGIN_DEG - 1e-4
