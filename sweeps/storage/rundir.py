@@ -17,6 +17,7 @@ from typing import Any
 
 from sweeps.distributed import is_main, sync
 from sweeps.errors import UsageError
+from sweeps.storage import lock
 from sweeps.storage.atomic import atomic_write_text
 
 MANIFEST = "manifest.json"
@@ -81,6 +82,7 @@ class RunDir:
         sync(f"run folder {path}: checked")  # every process looked before any made it
         if is_main():
             path.mkdir(parents=True)
+        lock.hold(path)  # one command at a time in a folder (sweeps.storage.lock)
         manifest = {
             "command": command, "spec": spec, "versions": versions(),
             "git_revision": git_revision(), "created": time.time(),
@@ -128,6 +130,7 @@ class RunDir:
                 f"{path} was made by '{manifest.get('command')}' with preset "
                 f"{manifest.get('spec', {}).get('preset')!r}; resume it with the "
                 "same command and preset")
+        lock.hold(path)  # refuses a folder another command is writing, first
         sync(f"run folder {path}: read")  # by every process, before 0 writes to it
         return cls(path, manifest)
 
