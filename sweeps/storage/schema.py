@@ -18,6 +18,7 @@ A run folder (schema 2; paths relative to it):
 ``train_metrics/``                    metrics (stages.select, storage.checkpoints)
 ``figures/``, ``report.md``           analysis; ``notes.md`` is hand-written and
                                       never written by a run
+``.lock``                             held by the command writing the folder
 ====================================  ==============================================
 
 Schema 1 is every folder written before the schema had a number (docs/paper-run,
@@ -62,6 +63,8 @@ ROBUST_FIGURE = "robust.png"
 FIGURES = "figures"
 REPORT = "report.md"
 NOTES = "notes.md"
+#: The lock a command holds on the folder it writes (sweeps.storage.lock).
+RUN_LOCK = ".lock"
 
 #: Study-spec fields added after the first runs -> the value the schema-1 runs
 #: that lack them ran with (sweeps.spec.StudySpec has today's defaults).
