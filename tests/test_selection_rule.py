@@ -203,6 +203,7 @@ def test_validation_headings_field():
     saved before the field validates along the 8 headings its run used, and the
     validation batch holds that many flights per agent, evenly spread."""
     from sweeps.spec import StudySpec
+    from sweeps.storage.schema import migrate_spec
 
     spec = PRESETS["tiny"]
     for bad in (0, 65):
@@ -211,7 +212,7 @@ def test_validation_headings_field():
             StudySpec(**{**spec.__dict__, "validation_headings": bad})
     old = spec.to_dict()
     del old["validation_headings"]
-    legacy = StudySpec.from_dict(old)
+    legacy = StudySpec.from_dict(migrate_spec(old, version=1))  # a schema-1 run
     assert legacy.validation_headings == 8
     for s in (spec, legacy):
         table = s.agents()
