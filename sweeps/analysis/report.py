@@ -10,6 +10,7 @@ from sweeps.analysis import aggregate
 from sweeps.analysis import paper_numbers as paper
 from sweeps.analysis.provenance import provenance_lines
 from sweeps.spec import EVAL_STARTS, PRESETS, StudySpec, eval_start_index
+from sweeps.stages.select import EVAL_MARGIN_DEG
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.results import read_csv
 from sweeps.storage.schema import (
@@ -277,8 +278,11 @@ def _protocol(saved: dict) -> str:
               else f"Each actor sees its own cues now and at the {frames} agent "
               "step(s) before (frame stacking, glider_jax.memory.CueMemory; beyond the "
               "paper, whose actor sees the present only: `--memory-frames 0`)")
-    along = ("" if spread == 0.0 else f" along {spec.validation_headings} headings "
-             "spread evenly over the drawn range")
+    margin = (f"{EVAL_MARGIN_DEG:g} deg or more from any heading that would make "
+              "it an evaluation flight")
+    along = (f" along the pair +-{EVAL_MARGIN_DEG:g} deg about +x ({margin})"
+             if spread == 0.0 else f" along {spec.validation_headings} headings "
+             f"spread evenly over the drawn range, each {margin}")
     return (f"{critic}. {memory}. {spec.total_steps} steps per agent; training "
             f"episodes start {heading}; each agent keeps its chunk snapshot with the "
             f"highest R on validation flights from its training start{along}, "
