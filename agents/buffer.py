@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any, NamedTuple
+
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -28,6 +31,46 @@ class ReplayBuffer:
     size: jax.Array
     critic_obs: jax.Array | None = None
     next_critic_obs: jax.Array | None = None
+
+
+def field_or_item(record: tuple, key: Any) -> Any:
+    """``record[key]``: a field by its name (as the dicts of before read), or by
+    position as for any tuple; the ``__getitem__`` of agents' NamedTuples that
+    older callers index by name."""
+    if isinstance(key, str):
+        return getattr(record, key)
+    return tuple.__getitem__(record, key)
+
+
+class Transition(NamedTuple):
+    """Transitions (o, a, r, o', terminated), one or a batch (Brax's Transition).
+
+    obs, next_obs: (..., obs_dim); action: (..., action_dim) normalised to
+    [-1, 1]; reward: (...,) times reward_scale; terminated: (...,) bool;
+    critic_obs, next_critic_obs: (..., critic_obs_dim) for a privileged critic,
+    else None. A field also reads by name, ``t["obs"]``, for callers written
+    against the dict batches of before.
+    """
+
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array
+    terminated: jax.Array
+    critic_obs: jax.Array | None = None
+    next_critic_obs: jax.Array | None = None
+
+    __getitem__ = field_or_item
+
+
+def as_transition(batch: Transition | Mapping[str, jax.Array]) -> Transition:
+    """A Transition from itself or a mapping of its field names (missing: None)."""
+    if isinstance(batch, Transition):
+        return batch
+    unknown = set(batch) - set(Transition._fields)
+    if unknown:
+        raise KeyError(f"not fields of a Transition: {sorted(unknown)}")
+    return Transition(*(batch.get(f) for f in Transition._fields))
 
 
 def buffer_init(capacity: int, obs_dim: int, action_dim: int,
@@ -83,27 +126,23 @@ def buffer_add(buf: ReplayBuffer, obs: jax.Array, action: jax.Array,
     )
 
 
-def buffer_sample(buf: ReplayBuffer, key: jax.Array, batch_size: int) -> dict:
+def buffer_sample(buf: ReplayBuffer, key: jax.Array, batch_size: int
+                  ) -> Transition:
     """`batch_size` transitions drawn uniformly (with replacement) from the filled
     part of the buffer."""
     idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buf.size, 1))
     return buffer_gather(buf, idx)
 
 
-def buffer_gather(buf: ReplayBuffer, idx: jax.Array) -> dict:
-    """The transitions at indices `idx` (any shape) as a dict of arrays (with
-    critic_obs and next_critic_obs when the buffer holds them)."""
-    out = {
-        "obs": buf.obs[idx],
-        "action": buf.action[idx],
-        "reward": buf.reward[idx],
-        "next_obs": buf.next_obs[idx],
-        "terminated": buf.terminated[idx],
-    }
-    if buf.critic_obs is not None:
-        out["critic_obs"] = buf.critic_obs[idx]
-        out["next_critic_obs"] = buf.next_critic_obs[idx]
-    return out
+def buffer_gather(buf: ReplayBuffer, idx: jax.Array) -> Transition:
+    """The transitions at indices `idx` (any shape), with critic_obs and
+    next_critic_obs when the buffer holds them (else None)."""
+    critic = buf.critic_obs is not None
+    return Transition(
+        obs=buf.obs[idx], action=buf.action[idx], reward=buf.reward[idx],
+        next_obs=buf.next_obs[idx], terminated=buf.terminated[idx],
+        critic_obs=buf.critic_obs[idx] if critic else None,
+        next_critic_obs=buf.next_critic_obs[idx] if critic else None)
 
 
 def buffer_nbytes(capacity: int, obs_dim: int, action_dim: int,

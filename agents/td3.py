@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
 
-from agents.buffer import ReplayBuffer, buffer_init
+from agents.buffer import (
+    ReplayBuffer,
+    Transition,
+    as_transition,
+    buffer_init,
+    field_or_item,
+)
 from agents.config import TD3Config
 from agents.contract import Env
 from agents.networks import Actor, Critic, TwinCritic, first_head
@@ -108,28 +115,41 @@ def init_state(config: TD3Config, nets: Nets, env: Env, env_params: Any,
     )
 
 
-def critic_inputs(state: TrainState, batch: dict, key: str,
+class CriticStats(NamedTuple):
+    """One critic update's summed eq. 9 loss of both critics and mean Q."""
+
+    critic_loss: jax.Array
+    q: jax.Array
+
+    __getitem__ = field_or_item
+
+
+def critic_inputs(state: TrainState, critic_obs: jax.Array | None,
                   actor_inputs: jax.Array) -> jax.Array:
-    """The critics' (normalised) observations of a batch: batch[key] (a critic
-    observation: "critic_obs" or "next_critic_obs") through critic_scaling for a
-    privileged critic, else the actor's normalised observations themselves."""
+    """The critics' (normalised) observations of a batch: critic_obs (raw critic
+    observations) through critic_scaling for a privileged critic, else the
+    actor's normalised observations themselves."""
     if state.critic_scaling is None:
         return actor_inputs
-    return state.critic_scaling.obs(batch[key])
+    return state.critic_scaling.obs(critic_obs)
 
 
-def td_target(config: TD3Config, nets: Nets, state: TrainState, batch: dict,
+def td_target(config: TD3Config, nets: Nets, state: TrainState,
+              batch: Transition | Mapping[str, jax.Array],
               key: jax.Array | None, noise: jax.Array | None = None) -> jax.Array:
     """Eqs. 7-8: y = r + gamma (1 - terminated) min_i Q'_i(o', pi'(o') + clipped eps).
 
     Only `terminated` stops the bootstrap; truncated transitions bootstrap from
-    their true final observation (stored as next_obs). Shape (B,). noise: standard
-    normal draws of shape (B, action_dim), or None to draw them from key. With a
-    privileged critic the target actor acts on the next actor observation and
-    the target critics judge on the next critic observation (next_critic_obs).
+    their true final observation (stored as next_obs). Shape (B,). batch: a
+    Transition (or a mapping of its fields; only next_obs, reward, terminated
+    and next_critic_obs are read). noise: standard normal draws of shape (B,
+    action_dim), or None to draw them from key. With a privileged critic the
+    target actor acts on the next actor observation and the target critics
+    judge on the next critic observation (next_critic_obs).
     """
-    next_obs = state.scaling.obs(batch["next_obs"])
-    next_critic = critic_inputs(state, batch, "next_critic_obs", next_obs)
+    batch = as_transition(batch)
+    next_obs = state.scaling.obs(batch.next_obs)
+    next_critic = critic_inputs(state, batch.next_critic_obs, next_obs)
     a_next = nets.actor.apply(state.actor_target, next_obs)
     if noise is None:
         noise = jax.random.normal(key, a_next.shape, a_next.dtype)
@@ -137,26 +157,28 @@ def td_target(config: TD3Config, nets: Nets, state: TrainState, batch: dict,
     noise = jnp.clip(noise, -config.noise_clip, config.noise_clip)
     a_next = jnp.clip(a_next + noise, -1.0, 1.0)
     q_next = nets.critic.apply(state.critic_target, next_critic, a_next).min(axis=0)
-    not_done = 1.0 - batch["terminated"].astype(q_next.dtype)
-    return jax.lax.stop_gradient(batch["reward"] + config.gamma * not_done * q_next)
+    not_done = 1.0 - batch.terminated.astype(q_next.dtype)
+    return jax.lax.stop_gradient(batch.reward + config.gamma * not_done * q_next)
 
 
 def critic_update(config: TD3Config, nets: Nets, state: TrainState,
-                  batch: dict, key: jax.Array | None,
-                  noise: jax.Array | None = None) -> tuple[TrainState, dict]:
+                  batch: Transition | Mapping[str, jax.Array],
+                  key: jax.Array | None, noise: jax.Array | None = None
+                  ) -> tuple[TrainState, CriticStats]:
     """Eq. 9 on both critics (summed MSE to the shared target), one Adam step."""
+    batch = as_transition(batch)
     y = td_target(config, nets, state, batch, key, noise)
-    obs = critic_inputs(state, batch, "critic_obs", state.scaling.obs(batch["obs"]))
+    obs = critic_inputs(state, batch.critic_obs, state.scaling.obs(batch.obs))
 
     def loss_fn(params):
-        q = nets.critic.apply(params, obs, batch["action"])  # (2, B)
+        q = nets.critic.apply(params, obs, batch.action)  # (2, B)
         return jnp.mean((q - y) ** 2, axis=-1).sum(), q
 
     (loss, q), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.critic)
     updates, opt = nets.critic_tx.update(grads, state.critic_opt, state.critic)
     critic = optax.apply_updates(state.critic, updates)
     state = state.replace(critic=critic, critic_opt=opt)
-    return state, {"critic_loss": loss, "q": q.mean()}
+    return state, CriticStats(critic_loss=loss, q=q.mean())
 
 
 def actor_update(config: TD3Config, nets: Nets, state: TrainState,
@@ -171,8 +193,7 @@ def actor_update(config: TD3Config, nets: Nets, state: TrainState,
         raise ValueError("actor_update: critic_obs_batch is required exactly for a "
                          "privileged critic (a TrainState with critic_scaling)")
     obs = state.scaling.obs(obs_batch)
-    critic_obs = critic_inputs(state, {"critic_obs": critic_obs_batch},
-                               "critic_obs", obs)
+    critic_obs = critic_inputs(state, critic_obs_batch, obs)
     q1_params = first_head(state.critic)
 
     def loss_fn(params):

@@ -1,30 +1,123 @@
 """The TD3 training loop under lax.scan: one scan, or chunks of it.
 
-Loop structure (all static): a run is total_steps / log_interval blocks; a block is
-log_interval / (policy_delay x update_every) iterations; an iteration is
-policy_delay times (update_every env steps, each stored, then one critic update)
-then one actor update and the target updates.
-Updates are skipped (lax.cond) while the env step count is below the warm-up.
-Each iteration draws all its random numbers with one key split (see _draws).
+``make_train(config, env, env_params)`` gives ``train(key) -> (state, metrics)``
+(PureJaxRL's make_train style): pure, jittable, vmappable. ``make_train_chunks``
+gives the same loop cut into chunks of ``chunk_steps`` env steps, for checkpoints
+between them; n_chunks calls give the one scan's state and metrics bit for bit.
+
+Outline (every loop is a lax.scan of static length; pd = policy_delay, ue =
+update_every)::
+
+    train(key)
+      state = init_state(key)        nets (targets = nets), Adam, empty buffer, reset
+      _block x (total_steps / log_interval)      -> one row of metrics (_summarise)
+        _iteration x (log_interval / (pd ue))
+          _iteration_draws          one split of state.key: every random number
+                                    of the pd transitions below (IterationDraws)
+          _transition x pd
+            _collect                ue env steps:
+              _env_step x ue          act (uniform during warm-up, else
+                                      pi(o) + noise), env.step (auto-reset),
+                                      store (o, a, r, o', terminated), count
+                                      finished episodes
+            _update_critic          gather a batch, one critic update (eq. 9)
+          _update_actor             on the last transition's batch: one actor
+                                    update (eq. 10) and the Polyak targets (eq. 11)
+
+Warm-up gating: ``_update_critic`` and ``_update_actor`` run under lax.cond,
+skipped while the env step count (after the transition's env steps) is at most
+config.warmup_steps; ``_act`` draws uniform actions below it. A chunk
+(``run_chunk``) is chunk_steps / log_interval blocks: the block scan cut into
+pieces, so the chunks' concatenated metrics are train's rows.
+
 A privileged critic (TD3Config.critic) changes only what is stored and what the
 critics see: the same random draws, env steps and loop.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from agents.buffer import buffer_add, buffer_gather
+from agents.buffer import Transition, buffer_add, buffer_gather
 from agents.config import TD3Config
 from agents.contract import FINAL_CRITIC_OBSERVATION, Env
-from agents.td3 import Nets, TrainState, actor_update, critic_update, init_state
+from agents.td3 import (
+    CriticStats,
+    Nets,
+    TrainState,
+    actor_update,
+    critic_update,
+    init_state,
+)
 from agents.validate import validate_chunk_steps, validate_config
 
+#: The public metrics: name -> array, one row per block.
 Metrics = dict[str, jax.Array]
+
+
+class ActionDraws(NamedTuple):
+    """Pre-drawn action randomness, each (..., action_dim): uniform warm-up
+    actions in [-1, 1] and standard normal exploration noise."""
+
+    uniform: jax.Array
+    explore: jax.Array
+
+
+class IterationDraws(NamedTuple):
+    """All random numbers of one iteration; leading axis pd (one per transition).
+
+    action: ActionDraws of (pd, ue, action_dim); env_key: (pd, ue, 2) raw keys;
+    idx: (pd, batch_size) buffer indices; target: (pd, batch_size, action_dim)
+    standard normal target-smoothing noise (eq. 7).
+    """
+
+    action: ActionDraws
+    env_key: jax.Array
+    idx: jax.Array
+    target: jax.Array
+
+
+class EpisodeStats(NamedTuple):
+    """Episodes finished and the sum of their (unscaled) returns."""
+
+    episodes: jax.Array
+    return_sum: jax.Array
+
+
+class ActorBatch(NamedTuple):
+    """What the actor update reads of a batch: obs (B, obs_dim) and, for a
+    privileged critic, critic_obs (B, critic_obs_dim) (else None)."""
+
+    obs: jax.Array
+    critic_obs: jax.Array | None
+
+
+class TransitionOut(NamedTuple):
+    """One transition's output: its episodes, critic stats (zeros if skipped),
+    the batch the actor may learn on and learn (1.0 if the critic updated)."""
+
+    episodes: EpisodeStats
+    critic: CriticStats
+    batch: ActorBatch
+    learn: jax.Array
+
+
+class IterationMetrics(NamedTuple):
+    """Sums over one iteration: episodes finished and their returns, critic
+    loss and q over its critic updates, the counts of critic and actor updates
+    and the actor loss (0 when skipped)."""
+
+    episodes: jax.Array
+    return_sum: jax.Array
+    critic_loss: jax.Array
+    q: jax.Array
+    critic_updates: jax.Array
+    actor_loss: jax.Array
+    actor_updates: jax.Array
 
 
 def _act(config: TD3Config, nets: Nets, state: TrainState, uniform: jax.Array,
@@ -38,35 +131,42 @@ def _act(config: TD3Config, nets: Nets, state: TrainState, uniform: jax.Array,
     return jnp.where(state.step < config.warmup_steps, uniform, jnp.clip(a, -1, 1))
 
 
-def _critic_observations(config, env, env_params, state: TrainState, info):
-    """{} or, for a privileged critic, the critic observations of the state
-    acted in and of the state reached (before any reset) for the buffer."""
+def _critic_observations(config: TD3Config, env: Env, env_params: Any,
+                         state: TrainState, info: dict
+                         ) -> tuple[jax.Array | None, jax.Array | None]:
+    """(None, None) or, for a privileged critic, the critic observations of the
+    state acted in and of the state reached (before any reset) for the buffer."""
     if not config.privileged_critic:
-        return {}
+        return None, None
     if FINAL_CRITIC_OBSERVATION not in info:
         raise ValueError(
             f"TD3Config.critic = 'privileged' needs info[{FINAL_CRITIC_OBSERVATION!r}]"
             f" from {type(env).__name__}.step (the critic observation before the "
             "reset, agents/contract.py); its info has only "
             f"{', '.join(sorted(info))}")
-    return {"critic_obs": env.critic_observation(env_params, state.env_state),
-            "next_critic_obs": info[FINAL_CRITIC_OBSERVATION]}
+    return (env.critic_observation(env_params, state.env_state),
+            info[FINAL_CRITIC_OBSERVATION])
 
 
-def _env_step(config, nets, env, env_params, state: TrainState, draws, key):
-    """Act, step the env (auto-reset), store (o, a, r*scale, final obs, term)
-    and, for a privileged critic, the critic observations of o and o'."""
-    a = _act(config, nets, state, draws["uniform"], draws["explore"])
+def _env_step(config: TD3Config, nets: Nets, env: Env, env_params: Any,
+              state: TrainState, draws: ActionDraws, key: jax.Array
+              ) -> tuple[TrainState, EpisodeStats]:
+    """One env step: act, env.step (auto-reset), store (o, a, r x reward_scale,
+    final obs, terminated) and, for a privileged critic, the critic
+    observations of o and o'; count a finished episode and its return."""
+    if isinstance(draws, Mapping):  # the dict of before (its tests build one)
+        draws = ActionDraws(draws["uniform"], draws["explore"])
+    a = _act(config, nets, state, draws.uniform, draws.explore)
     obs, env_state, reward, term, trunc, info = env.step(
         key, state.env_state, state.scaling.action(a), env_params)
     scaled = jnp.asarray(reward, jnp.float32) * config.reward_scale
     buf = buffer_add(state.buffer, state.obs, a, scaled, info["final_observation"],
-                     term, **_critic_observations(config, env, env_params, state,
-                                                  info))
+                     term, *_critic_observations(config, env, env_params, state,
+                                                 info))
     done = term | trunc
     ep_ret = state.episode_return + reward
-    stats = {"episodes": done.astype(jnp.float32),
-             "return_sum": jnp.where(done, ep_ret, 0.0)}
+    stats = EpisodeStats(episodes=done.astype(jnp.float32),
+                         return_sum=jnp.where(done, ep_ret, 0.0))
     state = state.replace(
         buffer=buf, env_state=env_state, obs=obs, step=state.step + 1,
         episode_return=jnp.where(done, 0.0, ep_ret).astype(jnp.float32))
@@ -79,7 +179,8 @@ def _split_grid(key: jax.Array, rows: int, cols: int) -> jax.Array:
     return keys.reshape((rows, cols) + keys.shape[1:])
 
 
-def _draws(config: TD3Config, state: TrainState) -> tuple[TrainState, dict]:
+def _iteration_draws(config: TD3Config, state: TrainState
+                     ) -> tuple[TrainState, IterationDraws]:
     """All random numbers of one iteration (policy_delay transitions) at once.
 
     One split of the carried key; each kind of draw is one call for all
@@ -93,64 +194,76 @@ def _draws(config: TD3Config, state: TrainState) -> tuple[TrainState, dict]:
     key, k_uni, k_expl, k_env, k_idx, k_tgt = jax.random.split(state.key, 6)
     size = jnp.minimum(state.buffer.size + ue * (1 + jnp.arange(pd)),
                        state.buffer.reward.shape[0])
-    draws = {
-        "uniform": jax.random.uniform(k_uni, (pd, ue, act_dim), jnp.float32, -1.0,
-                                      1.0),
-        "explore": jax.random.normal(k_expl, (pd, ue, act_dim), jnp.float32),
-        "env_key": _split_grid(k_env, pd, ue),
-        "idx": jax.random.randint(k_idx, (pd, batch), 0, size[:, None]),
-        "target": jax.random.normal(k_tgt, (pd, batch, act_dim), jnp.float32),
-    }
+    action = ActionDraws(
+        uniform=jax.random.uniform(k_uni, (pd, ue, act_dim), jnp.float32, -1.0,
+                                   1.0),
+        explore=jax.random.normal(k_expl, (pd, ue, act_dim), jnp.float32))
+    draws = IterationDraws(
+        action=action, env_key=_split_grid(k_env, pd, ue),
+        idx=jax.random.randint(k_idx, (pd, batch), 0, size[:, None]),
+        target=jax.random.normal(k_tgt, (pd, batch, act_dim), jnp.float32))
     return state.replace(key=key), draws
 
 
-def _transition(config, nets, env, env_params, state: TrainState, draws):
-    """update_every env steps then one critic update (skipped during warm-up)."""
-    steps = {k: draws[k] for k in ("uniform", "explore", "env_key")}
+def _collect(config: TD3Config, nets: Nets, env: Env, env_params: Any,
+             state: TrainState, action: ActionDraws, env_key: jax.Array
+             ) -> tuple[TrainState, EpisodeStats]:
+    """update_every env steps (a scan of _env_step); their summed EpisodeStats.
+    action: ActionDraws of (update_every, action_dim); env_key (update_every, 2)."""
     state, stats = jax.lax.scan(
-        lambda s, d: _env_step(config, nets, env, env_params, s, d, d["env_key"]),
-        state, steps)
-    stats = jax.tree.map(lambda x: x.sum(axis=0), stats)
-    batch = buffer_gather(state.buffer, draws["idx"])
+        lambda s, x: _env_step(config, nets, env, env_params, s, x[0], x[1]),
+        state, (action, env_key))
+    return state, jax.tree.map(lambda x: x.sum(axis=0), stats)
+
+
+def _update_critic(config: TD3Config, nets: Nets, state: TrainState,
+                   idx: jax.Array, noise: jax.Array
+                   ) -> tuple[TrainState, CriticStats, Transition, jax.Array]:
+    """Gather the batch at idx (batch_size,) and make one critic update with
+    target noise (batch_size, action_dim), skipped (zero stats) while
+    state.step <= warmup_steps; (state, stats, batch, learn)."""
+    batch = buffer_gather(state.buffer, idx)
 
     def update(learner):
         s = state.replace(critic=learner[0], critic_opt=learner[1])
-        s, info = critic_update(config, nets, s, batch, None, draws["target"])
-        return (s.critic, s.critic_opt), info
+        s, stats = critic_update(config, nets, s, batch, None, noise)
+        return (s.critic, s.critic_opt), stats
 
     def skip(learner):
-        return learner, {"critic_loss": jnp.zeros(()), "q": jnp.zeros(())}
+        return learner, CriticStats(critic_loss=jnp.zeros(()), q=jnp.zeros(()))
 
     # the cond carries only what it changes (a vmapped cond selects its outputs)
     learn = state.step > config.warmup_steps
-    learner, info = jax.lax.cond(learn, update, skip,
-                                 (state.critic, state.critic_opt))
+    learner, stats = jax.lax.cond(learn, update, skip,
+                                  (state.critic, state.critic_opt))
     state = state.replace(critic=learner[0], critic_opt=learner[1])
-    batches = {"obs_batch": batch["obs"]}
-    if config.privileged_critic:
-        batches["critic_obs_batch"] = batch["critic_obs"]
-    return state, {**stats, **info, **batches, "learn": learn.astype(jnp.float32)}
+    return state, stats, batch, learn
 
 
-def _iteration(config, nets, env, env_params, state: TrainState, _):
-    """policy_delay transitions, then the delayed actor and target updates.
+def _transition(config: TD3Config, nets: Nets, env: Env, env_params: Any,
+                state: TrainState, draws: IterationDraws
+                ) -> tuple[TrainState, TransitionOut]:
+    """One transition of an iteration: _collect (update_every env steps), then
+    _update_critic. draws: this transition's row of the IterationDraws."""
+    state, episodes = _collect(config, nets, env, env_params, state, draws.action,
+                               draws.env_key)
+    state, stats, batch, learn = _update_critic(config, nets, state, draws.idx,
+                                                draws.target)
+    return state, TransitionOut(episodes=episodes, critic=stats,
+                                batch=ActorBatch(batch.obs, batch.critic_obs),
+                                learn=learn.astype(jnp.float32))
 
-    The random numbers of all policy_delay transitions are drawn at once; the
-    transitions are an inner scan over them (unrolling it makes XLA copy the
-    replay buffer to keep each gather before the next in-place add).
-    """
-    state, draws = _draws(config, state)
-    state, out = jax.lax.scan(
-        lambda s, d: _transition(config, nets, env, env_params, s, d),
-        state, draws)
-    learn = out["learn"][-1] > 0
+
+def _update_actor(config: TD3Config, nets: Nets, state: TrainState,
+                  batch: ActorBatch, learn: jax.Array
+                  ) -> tuple[TrainState, jax.Array]:
+    """One actor update and the target updates on batch, if learn (else
+    skipped: loss 0); (state, actor loss)."""
     fields = ("actor", "actor_opt", "actor_target", "critic_target")
 
     def update(learner):
         s = state.replace(**dict(zip(fields, learner, strict=True)))
-        critic_obs = (out["critic_obs_batch"][-1] if config.privileged_critic
-                      else None)
-        s, loss = actor_update(config, nets, s, out["obs_batch"][-1], critic_obs)
+        s, loss = actor_update(config, nets, s, batch.obs, batch.critic_obs)
         return tuple(getattr(s, f) for f in fields), loss
 
     def skip(learner):
@@ -158,32 +271,50 @@ def _iteration(config, nets, env, env_params, state: TrainState, _):
 
     learner, actor_loss = jax.lax.cond(
         learn, update, skip, tuple(getattr(state, f) for f in fields))
-    state = state.replace(**dict(zip(fields, learner, strict=True)))
-    n_learn = out["learn"].sum()
-    metrics = {
-        "episodes": out["episodes"].sum(), "return_sum": out["return_sum"].sum(),
-        "critic_loss": out["critic_loss"].sum(), "q": out["q"].sum(),
-        "critic_updates": n_learn, "actor_loss": actor_loss,
-        "actor_updates": learn.astype(jnp.float32),
-    }
-    return state, metrics
+    return state.replace(**dict(zip(fields, learner, strict=True))), actor_loss
 
 
-def _summarise(m: Metrics) -> Metrics:
-    """Per-block metrics from summed per-iteration ones (NaN where undefined)."""
+def _iteration(config: TD3Config, nets: Nets, env: Env, env_params: Any,
+               state: TrainState, _: Any) -> tuple[TrainState, IterationMetrics]:
+    """policy_delay transitions, then the delayed actor and target updates.
+
+    The random numbers of all policy_delay transitions are drawn at once; the
+    transitions are an inner scan over them (unrolling it makes XLA copy the
+    replay buffer to keep each gather before the next in-place add). The actor
+    learns on the last transition's batch when its critic update ran.
+    """
+    state, draws = _iteration_draws(config, state)
+    state, out = jax.lax.scan(
+        lambda s, d: _transition(config, nets, env, env_params, s, d),
+        state, draws)
+    learn = out.learn[-1] > 0
+    last = jax.tree.map(lambda x: x[-1], out.batch)
+    state, actor_loss = _update_actor(config, nets, state, last, learn)
+    return state, IterationMetrics(
+        episodes=out.episodes.episodes.sum(),
+        return_sum=out.episodes.return_sum.sum(),
+        critic_loss=out.critic.critic_loss.sum(), q=out.critic.q.sum(),
+        critic_updates=out.learn.sum(), actor_loss=actor_loss,
+        actor_updates=learn.astype(jnp.float32))
+
+
+def _summarise(m: IterationMetrics) -> Metrics:
+    """A block's public metrics row from its summed IterationMetrics (NaN where
+    undefined)."""
     def ratio(a, b):
         return jnp.where(b > 0, a / jnp.maximum(b, 1), jnp.nan)
 
     return {
-        "episodes": m["episodes"], "critic_updates": m["critic_updates"],
-        "mean_return": ratio(m["return_sum"], m["episodes"]),
-        "critic_loss": ratio(m["critic_loss"], m["critic_updates"]),
-        "q": ratio(m["q"], m["critic_updates"]),
-        "actor_loss": ratio(m["actor_loss"], m["actor_updates"]),
+        "episodes": m.episodes, "critic_updates": m.critic_updates,
+        "mean_return": ratio(m.return_sum, m.episodes),
+        "critic_loss": ratio(m.critic_loss, m.critic_updates),
+        "q": ratio(m.q, m.critic_updates),
+        "actor_loss": ratio(m.actor_loss, m.actor_updates),
     }
 
 
-def _block(config, nets, env, env_params, state: TrainState, _):
+def _block(config: TD3Config, nets: Nets, env: Env, env_params: Any,
+           state: TrainState, _: Any) -> tuple[TrainState, Metrics]:
     """log_interval env steps; returns one row of metrics."""
     state, m = jax.lax.scan(
         lambda s, x: _iteration(config, nets, env, env_params, s, x),
@@ -192,7 +323,11 @@ def _block(config, nets, env, env_params, state: TrainState, _):
     return state, _summarise(jax.tree.map(lambda x: x.sum(axis=0), m))
 
 
-def _prepare(config, env, env_params):
+def _prepare(config: TD3Config, env: Env, env_params: Any
+             ) -> tuple[Callable[[jax.Array], TrainState],
+                        Callable[[TrainState, int], tuple[TrainState, Metrics]]]:
+    """(init(key), blocks(state, n)) after the config checks: a fresh state and
+    n blocks of the loop (the scan train and run_chunk share)."""
     validate_config(config, env, env_params)
     nets = Nets(config, env.action_space(env_params).shape[0])
 
