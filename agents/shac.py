@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import flax.linen as nn
 import jax
@@ -69,6 +69,56 @@ class SHACState:
     episode_return: jax.Array
     scaling: Scaling
     critic_scaling: Scaling | None = None
+
+
+class WindowDraws(NamedTuple):
+    """All random numbers of one window: action noise (horizon, num_envs,
+    action_dim) standard normal, env keys (horizon, num_envs, 2) and the key
+    of the critic fit's shuffles."""
+
+    noise: jax.Array
+    env_key: jax.Array
+    fit: jax.Array
+
+
+class StepRecord(NamedTuple):
+    """One window step of all envs, (num_envs, ...) each, gradients stopped:
+    x the critic input of the state acted in, r the scaled reward, v the
+    target value of the state reached (before any reset), term and cut (0/1
+    floats), reward (unscaled), done (bool), w the weight w_(t+1)."""
+
+    x: jax.Array
+    r: jax.Array
+    v: jax.Array
+    term: jax.Array
+    cut: jax.Array
+    reward: jax.Array
+    done: jax.Array
+    w: jax.Array
+
+
+class ActorStats(NamedTuple):
+    """One window's actor update: loss and gradient norm before clipping (0 if
+    not finite), and clipped / nonfinite as 0/1 floats."""
+
+    actor_loss: jax.Array
+    grad_norm: jax.Array
+    clipped: jax.Array
+    nonfinite: jax.Array
+
+
+class WindowMetrics(NamedTuple):
+    """One window's metrics (summed over windows into a row by _summarise)."""
+
+    actor_loss: jax.Array
+    grad_norm: jax.Array
+    clipped: jax.Array
+    nonfinite: jax.Array
+    episodes: jax.Array
+    return_sum: jax.Array
+    critic_loss: jax.Array
+    value: jax.Array
+    windows: jax.Array
 
 
 class Value(nn.Module):
@@ -219,13 +269,15 @@ def _window_step(ctx: Ctx, state: SHACState, actor_params, carry, xs):
     term_f = term.astype(weight.dtype)
     contrib = weight * r_s + jnp.where(cut, w_next * (1.0 - term_f) * v_final, 0.0)
     weight = jnp.where(done, 1.0, w_next).astype(weight.dtype)
-    rec = jax.lax.stop_gradient({"x": x, "r": r_s, "v": v_final, "term": term_f,
-                                 "cut": cut.astype(weight.dtype), "reward": r,
-                                 "done": done, "w": w_next})
+    rec = jax.lax.stop_gradient(StepRecord(
+        x=x, r=r_s, v=v_final, term=term_f, cut=cut.astype(weight.dtype),
+        reward=r, done=done, w=w_next))
     return (s2, obs2, weight), (contrib, rec)
 
 
-def actor_loss(actor_params, ctx: Ctx, state: SHACState, draws: dict):
+def actor_loss(actor_params: Any, ctx: Ctx, state: SHACState,
+               draws: WindowDraws) -> tuple[jax.Array, tuple[Any, jax.Array,
+                                                          StepRecord]]:
     """(loss, (env_state, obs, records)) of one window flown from state."""
     cfg = ctx.config
     start = jax.lax.stop_gradient((state.env_state, state.obs))
@@ -233,7 +285,7 @@ def actor_loss(actor_params, ctx: Ctx, state: SHACState, draws: dict):
     last = jnp.arange(cfg.horizon) == cfg.horizon - 1
     (env_state, obs, _), (contrib, rec) = jax.lax.scan(
         lambda c, xs: _window_step(ctx, state, actor_params, c, xs), carry,
-        (draws["noise"], draws["env_key"], last))
+        (draws.noise, draws.env_key, last))
     loss = -contrib.sum() / (cfg.num_envs * cfg.horizon)
     return loss, (env_state, obs, rec)
 
@@ -266,9 +318,10 @@ def clip_gradient(grads, loss: jax.Array, max_norm: jax.Array):
     return grads, norm, finite & (norm > max_norm), finite
 
 
-def actor_update(ctx: Ctx, state: SHACState, draws: dict):
+def actor_update(ctx: Ctx, state: SHACState, draws: WindowDraws
+                 ) -> tuple[SHACState, StepRecord, ActorStats]:
     """One window and one clipped Adam step on the actor (skipped when the
-    gradient is not finite)."""
+    gradient is not finite); (state, the window's records, stats)."""
     (loss, (env_state, obs, rec)), grads = jax.value_and_grad(
         actor_loss, has_aux=True)(state.actor, ctx, state, draws)
     grads, norm, clipped, finite = clip_gradient(grads, loss, ctx.config.grad_clip)
@@ -278,9 +331,10 @@ def actor_update(ctx: Ctx, state: SHACState, draws: dict):
     state = state.replace(actor=jax.tree.map(keep, actor, state.actor),
                           actor_opt=jax.tree.map(keep, opt, state.actor_opt),
                           env_state=env_state, obs=obs)
-    stats = {"actor_loss": jnp.where(finite, loss, 0.0), "grad_norm":
-             jnp.where(finite, norm, 0.0), "clipped": clipped.astype(jnp.float32),
-             "nonfinite": (~finite).astype(jnp.float32)}
+    stats = ActorStats(actor_loss=jnp.where(finite, loss, 0.0),
+                       grad_norm=jnp.where(finite, norm, 0.0),
+                       clipped=clipped.astype(jnp.float32),
+                       nonfinite=(~finite).astype(jnp.float32))
     return state, rec, stats
 
 
@@ -309,19 +363,20 @@ def critic_fit(ctx: Ctx, state: SHACState, x: jax.Array, g: jax.Array,
                          critic_target=target), losses.mean()
 
 
-def _draws(ctx: Ctx, state: SHACState) -> tuple[SHACState, dict]:
+def _draws(ctx: Ctx, state: SHACState) -> tuple[SHACState, WindowDraws]:
     """All random numbers of one window from one split of the carried key."""
     cfg = ctx.config
     key, k_noise, k_env, k_fit = jax.random.split(state.key, 4)
     act_dim = state.scaling.act_low.shape[-1]
     env_keys = jax.random.split(k_env, cfg.window_steps).reshape(
         (cfg.horizon, cfg.num_envs) + k_env.shape)
-    return state.replace(key=key), {
-        "noise": jax.random.normal(k_noise, (cfg.horizon, cfg.num_envs, act_dim)),
-        "env_key": env_keys, "fit": k_fit}
+    return state.replace(key=key), WindowDraws(
+        noise=jax.random.normal(k_noise, (cfg.horizon, cfg.num_envs, act_dim)),
+        env_key=env_keys, fit=k_fit)
 
 
-def _episode_stats(state: SHACState, rec: dict) -> tuple[SHACState, dict]:
+def _episode_stats(state: SHACState, rec: StepRecord
+                   ) -> tuple[SHACState, tuple[jax.Array, jax.Array]]:
     """Running unscaled returns; (episodes finished, their summed return)."""
     def body(ret, xs):
         reward, done = xs
@@ -329,45 +384,46 @@ def _episode_stats(state: SHACState, rec: dict) -> tuple[SHACState, dict]:
         return jnp.where(done, 0.0, ret), (done.sum(), jnp.where(done, ret, 0.0).sum())
 
     ret, (n, total) = jax.lax.scan(body, state.episode_return,
-                                   (rec["reward"].astype(jnp.float32), rec["done"]))
-    return state.replace(episode_return=ret), {"episodes": n.sum().astype(
-        jnp.float32), "return_sum": total.sum()}
+                                   (rec.reward.astype(jnp.float32), rec.done))
+    return state.replace(episode_return=ret), (n.sum().astype(jnp.float32),
+                                               total.sum())
 
 
-def window(ctx: Ctx, state: SHACState, _) -> tuple[SHACState, Metrics]:
+def window(ctx: Ctx, state: SHACState, _: Any
+           ) -> tuple[SHACState, WindowMetrics]:
     """One SHAC iteration: the actor's window update, then the critic's fit."""
     TRACES["window"] += 1
     cfg = ctx.config
     state, draws = _draws(ctx, state)
     state, rec, stats = actor_update(ctx, state, draws)
-    g = td_lambda_targets(rec["r"], rec["v"], rec["term"], rec["cut"], cfg.gamma,
-                          cfg.lam)
-    x = rec["x"].reshape((cfg.window_steps, -1))
-    state, critic_loss = critic_fit(ctx, state, x, g.reshape(-1), draws["fit"])
-    state, episodes = _episode_stats(state, rec)
+    g = td_lambda_targets(rec.r, rec.v, rec.term, rec.cut, cfg.gamma, cfg.lam)
+    x = rec.x.reshape((cfg.window_steps, -1))
+    state, critic_loss = critic_fit(ctx, state, x, g.reshape(-1), draws.fit)
+    state, (episodes, return_sum) = _episode_stats(state, rec)
     state = state.replace(step=state.step + cfg.window_steps)
-    return state, {**stats, **episodes, "critic_loss": critic_loss,
-                   "value": rec["v"].mean(), "windows": jnp.ones(())}
+    return state, WindowMetrics(
+        **stats._asdict(), episodes=episodes, return_sum=return_sum,
+        critic_loss=critic_loss, value=rec.v.mean(), windows=jnp.ones(()))
 
 
-def _summarise(m: Metrics) -> Metrics:
-    """One metrics row from the windows' metrics (NaN where undefined)."""
+def _summarise(m: WindowMetrics) -> Metrics:
+    """One public metrics row from the windows' metrics (NaN where undefined)."""
     s = jax.tree.map(lambda x: x.sum(axis=0), m)
-    finite = s["windows"] - s["nonfinite"]
+    finite = s.windows - s.nonfinite
 
     def ratio(a, b):
         return jnp.where(b > 0, a / jnp.maximum(b, 1), jnp.nan)
 
     return {
-        "episodes": s["episodes"], "windows": s["windows"],
-        "mean_return": ratio(s["return_sum"], s["episodes"]),
-        "actor_loss": ratio(s["actor_loss"], finite),
-        "critic_loss": s["critic_loss"] / s["windows"],
-        "value": s["value"] / s["windows"],
-        "grad_norm": ratio(s["grad_norm"], finite),
-        "grad_norm_max": m["grad_norm"].max(axis=0),
-        "clip_fraction": s["clipped"] / s["windows"],
-        "nonfinite_windows": s["nonfinite"],
+        "episodes": s.episodes, "windows": s.windows,
+        "mean_return": ratio(s.return_sum, s.episodes),
+        "actor_loss": ratio(s.actor_loss, finite),
+        "critic_loss": s.critic_loss / s.windows,
+        "value": s.value / s.windows,
+        "grad_norm": ratio(s.grad_norm, finite),
+        "grad_norm_max": m.grad_norm.max(axis=0),
+        "clip_fraction": s.clipped / s.windows,
+        "nonfinite_windows": s.nonfinite,
     }
 
 
