@@ -3,9 +3,12 @@ SHAC (Xu et al. 2022), which learns through a differentiable env's gradients;
 ``make_train`` / ``make_train_chunks`` / ``validate_config`` pick the learner by
 the config's type (TD3Config or SHACConfig).
 
-Generic over environments with the gymnax 1.x contract (reset, step with
-auto-reset and info["final_observation"], step_env, default_params, Box spaces);
+Generic over environments with agents' contract (agents/contract.py:
+gymnasium's terminated / truncated in gymnax's functional style: reset, step
+with auto-reset and info["final_observation"], step_env, default_params, Box
+spaces);
 an env may also give the critics an observation of their own (PrivilegedEnv).
+``from_gymnax`` adapts a gymnax 1.x environment to that contract.
 """
 
 from agents.buffer import ReplayBuffer, buffer_nbytes
@@ -24,6 +27,7 @@ from agents.contract import (
     has_critic_observation,
 )
 from agents.evaluate import Policy, act, evaluate, evaluate_batch, policy_of
+from agents.gymnax_adapter import GymnaxEnv, from_gymnax
 from agents.learners import (
     LEARNERS,
     learner_name,
@@ -38,6 +42,7 @@ from agents.td3 import TrainState
 __all__ = [
     "CheckpointError",
     "Env",
+    "GymnaxEnv",
     "LEARNERS",
     "ReplayBuffer",
     "Policy",
@@ -49,6 +54,7 @@ __all__ = [
     "act",
     "evaluate",
     "evaluate_batch",
+    "from_gymnax",
     "has_break_margins",
     "has_critic_observation",
     "learner_name",

@@ -1,10 +1,22 @@
-"""The env contract agents needs (gymnax 1.x's), as typing Protocols.
+"""The env contract agents needs, as typing Protocols: gymnasium's terminated /
+truncated in gymnax's functional style.
 
 Any object with these methods trains and flies; agents knows nothing else of it.
-``step`` auto-resets and puts the observation reached before the reset in
-``info["final_observation"]``; ``step_env`` is the same step without the reset.
+Functional as gymnax's: ``reset(key, params)`` and ``step(key, state, action,
+params)`` are pure, with explicit state and params. The flags are gymnasium's:
+both steps return ``(obs, state, reward, terminated, truncated, info)``, terminated
+a natural end of the episode (no bootstrap), truncated a time limit or another
+end outside the task (both may be true). ``step`` auto-resets and puts the
+observation reached before the reset in ``info["final_observation"]``;
+``step_env`` is the same step without the reset, its time limit included.
 Only ``terminated`` stops the TD3 bootstrap; truncated transitions bootstrap from
 the final observation.
+
+gymnax 1.x's own ``step`` returns these six values too, but its ``step_env``
+returns gymnax's older five, ``(obs, state, reward, done, info)`` with
+``info["discount"]`` and without the time limit (and gymnax before 1.0 returned
+five from ``step``, done folding in the time limit): ``agents.from_gymnax``
+(agents/gymnax_adapter.py) adapts a gymnax 1.x environment.
 
 Optional, for ``TD3Config(critic="privileged")`` (an asymmetric actor-critic,
 Pinto et al. 2018): an env that also has the methods of ``PrivilegedEnv`` gives
@@ -38,7 +50,7 @@ class Space(Protocol):
 
 @runtime_checkable
 class Env(Protocol):
-    """reset / step / step_env / spaces / default_params, as gymnax 1.x has them."""
+    """reset / step / step_env / spaces / default_params (the module docstring)."""
 
     def reset(self, key: jax.Array, params: Any) -> tuple[jax.Array, Any]:
         """(obs, state) of a fresh episode."""
