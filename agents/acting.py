@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import chex
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -57,6 +58,11 @@ def act_and_step(env: Env, env_params: Any, pilot: Pilot, flight: Flight,
                                         flight.env_state, key)
     obs, env_state, reward, term, trunc, info = env.step_env(
         key, flight.env_state, action, env_params)
+    chex.assert_rank([reward, term, trunc], 0, custom_message=(
+        "step_env's reward, terminated, truncated must be scalars (one env: vmap "
+        "the rollout for a batch)"))
+    chex.assert_equal_shape([obs, flight.obs], custom_message=(
+        "step_env's obs must have the shape of reset's"))
     alive = flight.alive
 
     def keep(new, old):

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, NamedTuple
 
+import chex
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -103,11 +104,17 @@ def buffer_add(buf: ReplayBuffer, obs: jax.Array, action: jax.Array,
     critic observations."""
     i = buf.ptr
     capacity = buf.reward.shape[0]
+    msg = "buffer_add: one transition, shaped as the buffer's rows"
+    chex.assert_shape([obs, next_obs], buf.obs.shape[1:], custom_message=msg)
+    chex.assert_shape(action, buf.action.shape[1:], custom_message=msg)
+    chex.assert_rank([reward, terminated], 0, custom_message=msg)
     extra = {}
     if buf.critic_obs is not None:
         if critic_obs is None or next_critic_obs is None:
             raise ValueError("buffer_add: this buffer holds critic observations; "
                              "pass critic_obs and next_critic_obs")
+        chex.assert_shape([critic_obs, next_critic_obs], buf.critic_obs.shape[1:],
+                          custom_message=msg)
         dt = buf.critic_obs.dtype
         extra = {"critic_obs": buf.critic_obs.at[i].set(critic_obs.astype(dt)),
                  "next_critic_obs": buf.next_critic_obs.at[i].set(

@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 from typing import Any
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -47,6 +48,8 @@ def _actor_module(actor_params: Any) -> Actor:
 
 def act(policy: Policy, obs: jax.Array) -> jax.Array:
     """Deterministic env action for one unbatched policy: obs (..., obs_dim)."""
+    chex.assert_axis_dimension(obs, -1, policy.scaling.obs_offset.shape[-1],
+                               custom_message="act: obs (..., the policy's obs_dim)")
     module = _actor_module(policy.actor)
     return policy.scaling.action(module.apply(policy.actor, policy.scaling.obs(obs)))
 
@@ -208,6 +211,7 @@ def evaluate_batch(policy: TrainState | Policy, env: Env, env_params: Any,
     flat_pol = jax.tree.map(per_episode, _flatten(policy, one_pol, shape))
     flat_par = jax.tree.map(per_episode, _flatten_params(env, env_params, shape))
     keys = jax.random.split(raw_key(key), n * episodes)
+    chex.assert_tree_shape_prefix((flat_pol, flat_par, keys), (n * episodes,))
     ret, traj = batched_rollouts(env, max_steps, trajectories)(flat_pol, flat_par,
                                                                 keys)
     unflat = lambda x: x.reshape(shape + (episodes,) + x.shape[1:])  # noqa: E731

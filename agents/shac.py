@@ -25,10 +25,10 @@ gives the same ``Policy`` TD3 gives, and agents.evaluate flies it unchanged.
 
 from __future__ import annotations
 
-from collections import Counter
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
+import chex
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
@@ -46,8 +46,6 @@ from agents.spaces import Scaling, make_scaling
 from agents.td3 import raw_key
 
 Metrics = dict[str, jax.Array]
-#: Python-level traces of one window's update (tests check a chunk compiles once).
-TRACES: Counter = Counter()
 
 
 @struct.dataclass
@@ -261,6 +259,10 @@ def _window_step(ctx: Ctx, state: SHACState, actor_params, carry, xs):
     x = jax.lax.stop_gradient(critic_input(ctx, state, env_state, obs))
     obs2, s2, r, term, trunc, info = ctx.step(keys, env_state,
                                               state.scaling.action(a))
+    chex.assert_shape([r, term, trunc], (cfg.num_envs,), custom_message=(
+        "env.step's reward, terminated, truncated must be scalars"))
+    chex.assert_equal_shape([obs, obs2], custom_message=(
+        "env.step's obs must have the shape of reset's"))
     v_final = nets.value.apply(state.critic_target, final_input(ctx, state, info))
     r_s = jnp.asarray(r, weight.dtype) * cfg.reward_scale
     done = term | trunc
@@ -392,7 +394,6 @@ def _episode_stats(state: SHACState, rec: StepRecord
 def window(ctx: Ctx, state: SHACState, _: Any
            ) -> tuple[SHACState, WindowMetrics]:
     """One SHAC iteration: the actor's window update, then the critic's fit."""
-    TRACES["window"] += 1
     cfg = ctx.config
     state, draws = _draws(ctx, state)
     state, rec, stats = actor_update(ctx, state, draws)

@@ -39,6 +39,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
+import chex
 import jax
 import jax.numpy as jnp
 
@@ -148,6 +149,18 @@ def _critic_observations(config: TD3Config, env: Env, env_params: Any,
             info[FINAL_CRITIC_OBSERVATION])
 
 
+def _check_step(env: Env, state: TrainState, obs: jax.Array, reward: jax.Array,
+                term: jax.Array, trunc: jax.Array, info: dict) -> None:
+    """Trace-time shapes of one env.step (agents/contract.py): scalar reward
+    and flags, the observation and final observation shaped as the last."""
+    name = f"{type(env).__name__}.step"
+    chex.assert_rank([reward, term, trunc], 0, custom_message=(
+        f"{name}'s reward, terminated, truncated must be scalars"))
+    chex.assert_equal_shape([state.obs, obs, info["final_observation"]],
+                            custom_message=f"{name}'s obs, final_observation "
+                            "and the last obs must have one shape")
+
+
 def _env_step(config: TD3Config, nets: Nets, env: Env, env_params: Any,
               state: TrainState, draws: ActionDraws, key: jax.Array
               ) -> tuple[TrainState, EpisodeStats]:
@@ -159,6 +172,7 @@ def _env_step(config: TD3Config, nets: Nets, env: Env, env_params: Any,
     a = _act(config, nets, state, draws.uniform, draws.explore)
     obs, env_state, reward, term, trunc, info = env.step(
         key, state.env_state, state.scaling.action(a), env_params)
+    _check_step(env, state, obs, reward, term, trunc, info)
     scaled = jnp.asarray(reward, jnp.float32) * config.reward_scale
     buf = buffer_add(state.buffer, state.obs, a, scaled, info["final_observation"],
                      term, *_critic_observations(config, env, env_params, state,

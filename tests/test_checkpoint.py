@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 import shutil
 
+import chex
 import jax
 import numpy as np
 import pytest
-from test_td3_helpers import ENV, PARAMS, assert_trees_equal, tiny_config
+from test_td3_helpers import ENV, PARAMS, tiny_config
 
 import agents
 
@@ -40,10 +41,10 @@ def saved(run, tmp_path_factory):
 def test_resume_reaches_the_same_final_state(run, saved):
     _, chunk, _, after = run
     state = agents.restore_checkpoint(saved, CFG, ENV, PARAMS)
-    assert_trees_equal(state, after[1])
+    chex.assert_trees_all_equal(state, after[1], strict=True)
     for _ in range(2):
         state, _ = chunk(state)
-    assert_trees_equal(state, after[3])
+    chex.assert_trees_all_equal(state, after[3], strict=True)
     meta = agents.read_meta(saved)
     assert meta["batch_shape"] == [2] and meta["step"] == 200
     assert meta["extra"] == {"chunk": 2}
@@ -90,6 +91,7 @@ def test_without_buffer_params_come_back_buffer_empty(run, tmp_path):
                                   include_buffer=False)
     assert sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) < 200_000
     back = agents.restore_checkpoint(path, CFG, ENV)
-    assert_trees_equal(back.actor, state.actor)
-    assert_trees_equal(back.critic_opt, state.critic_opt)
+    chex.assert_trees_all_equal(back.actor, state.actor, strict=True)
+    chex.assert_trees_all_equal(back.critic_opt, state.critic_opt,
+                                strict=True)
     assert int(np.asarray(back.buffer.size).max()) == 0

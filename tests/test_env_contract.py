@@ -6,6 +6,7 @@ and an own rotation matrix), not read back from the environment.
 
 from __future__ import annotations
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -32,7 +33,8 @@ def counted_step(env):
     """jit(step_env) that records each trace; batched actions (n, 2) are vmapped.
 
     Shared by the tests below (float32, one glider), so that they compile it once;
-    returns (step(state, action, params), list of traces).
+    returns (step(state, action, params), list of traces). chex.assert_max_traces
+    raises at a third trace: one per action shape the module uses, (2,) and (4, 2).
     """
     traces = []
 
@@ -43,7 +45,7 @@ def counted_step(env):
         return jax.vmap(env.step_env, in_axes=(None, 0, 0, None))(
             KEY, state, action, params)
 
-    return jax.jit(counted), traces
+    return jax.jit(chex.assert_max_traces(counted, n=2)), traces
 
 
 def test_reset_shapes_and_spaces(env):

@@ -78,12 +78,22 @@ def test_termination_ends_the_episode():
     np.testing.assert_allclose(returns, [[3, 3], [5, 5], [7, 7]])
 
 
-def test_repeated_evaluation_compiles_once(states):
-    """New keys and new parameter values reuse the compiled rollouts."""
+def test_repeated_evaluation_compiles_once(states, monkeypatch):
+    """New keys and new parameter values reuse the compiled rollouts: the
+    flyer's episode function traces once (chex.assert_max_traces raises at a
+    second trace) and one compiled program is cached."""
+    import importlib
+
+    import chex
     from pendulum_env import PendulumEnv
 
     from agents.evaluate import batched_rollouts
 
+    # the module (agents.evaluate, the attribute, is the function evaluate)
+    evaluation = importlib.import_module("agents.evaluate")
+
+    monkeypatch.setattr(evaluation, "rollout_one",
+                        chex.assert_max_traces(evaluation.rollout_one, n=1))
     env = PendulumEnv()  # its own cache entry, whatever other tests compiled
     params = env.default_params
     for seed in range(3):

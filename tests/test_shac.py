@@ -6,6 +6,7 @@ glider ones are marked slow.
 
 from __future__ import annotations
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -142,26 +143,27 @@ RUN = SHACConfig(**SMALL, critic="privileged", action_noise=0.1, stagger_steps=5
 @pytest.fixture(scope="module")
 def trained():
     """The shared batch trained in two chunks of 32 env steps: a dict of keys,
-    clips, the jitted chunk, the state after each chunk, the metrics of both
-    (concatenated) and the window's trace count before and after the second
-    chunk."""
+    clips, the jitted chunk (chex.assert_max_traces: it raises if traced
+    twice), the state after each chunk and the metrics of both (concatenated)."""
     env = CartEnv()
 
     def fns(clip):
         return agents.make_train_chunks(RUN.replace(grad_clip=clip), env,
                                         env.default_params, 32)
 
+    def run_chunk(state, clip):
+        return fns(clip)[1](state)
+
     init = jax.jit(jax.vmap(lambda k, c: fns(c)[0](k)))
-    run = jax.jit(jax.vmap(lambda s, c: fns(c)[1](s)))
+    run = jax.jit(jax.vmap(chex.assert_max_traces(run_chunk, n=1)))
     keys = jax.random.split(jax.random.PRNGKey(0), 2)
     clips = jnp.array(CLIPS)
     first, m0 = run(init(keys, clips), clips)
-    traces = shac.TRACES["window"]
     second, m1 = run(first, clips)
     metrics = {k: np.concatenate([np.asarray(m0[k]), np.asarray(m1[k])], axis=1)
                for k in m0}
     return {"clips": clips, "run": run, "first": first, "second": second,
-            "metrics": metrics, "traces": (traces, shac.TRACES["window"])}
+            "metrics": metrics}
 
 
 def test_short_run_is_finite_and_carries_clip_statistics(trained):
@@ -182,10 +184,10 @@ def test_short_run_is_finite_and_carries_clip_statistics(trained):
 
 
 def test_a_chunk_compiles_once(trained):
-    """The jitted chunk traced its window once: calling it again with a state of
-    the same shapes reuses the compiled program."""
-    before, after = trained["traces"]
-    assert before >= 1 and after == before
+    """The jitted chunk traced once: the second call, on the first's state,
+    did not trace again (chex raised in the fixture otherwise) and jit holds
+    one compiled program."""
+    assert trained["run"]._cache_size() == 1
 
 
 def test_saved_policy_flies_through_evaluate_and_resumes(trained, tmp_path):
@@ -198,8 +200,7 @@ def test_saved_policy_flies_through_evaluate_and_resumes(trained, tmp_path):
     agents.save_checkpoint(tmp_path / "ckpt", state, cfg, extra={"chunk": 0})
     assert agents.read_meta(tmp_path / "ckpt")["learner"] == "shac"
     back = agents.restore_checkpoint(tmp_path / "ckpt", cfg, env)
-    for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(back), strict=True):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    chex.assert_trees_all_equal(state, back, strict=True)
     policy = agents.policy_of(back)
     assert isinstance(policy, agents.Policy)
     key = jax.random.PRNGKey(9)
@@ -207,10 +208,8 @@ def test_saved_policy_flies_through_evaluate_and_resumes(trained, tmp_path):
     r_back = agents.evaluate(policy, env, env.default_params, key, episodes=3)
     assert r_back.shape == (2, 3)
     np.testing.assert_array_equal(np.asarray(r_live), np.asarray(r_back))
-    resumed, _ = trained["run"](back, trained["clips"])
-    for a, b in zip(jax.tree.leaves(resumed), jax.tree.leaves(trained["second"]),
-                    strict=True):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    resumed, _ = trained["run"](back, trained["clips"])  # no new trace (chex)
+    chex.assert_trees_all_equal(resumed, trained["second"], strict=True)
     with pytest.raises(agents.CheckpointError, match="trained by shac"):
         agents.restore_checkpoint(tmp_path / "ckpt", agents.TD3Config(), env)
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from pendulum_env import Box
-from test_td3_helpers import ENV, PARAMS, CountEnv, assert_trees_equal, tiny_config
+from test_td3_helpers import ENV, PARAMS, CountEnv, tiny_config
 
 import agents
 from agents.checkpoint import abstract_state
@@ -19,36 +20,34 @@ GIB = 1024**3
 
 @pytest.fixture(scope="module")
 def chunked_and_single():
-    """One jitted scan vs init + 4 jitted chunks, with a trace counter."""
+    """One jitted scan vs init + 4 jitted chunks; the jitted chunk (last) may
+    trace once only: chex.assert_max_traces raises on a second trace."""
     cfg = tiny_config()
     key = jax.random.PRNGKey(3)
     single = jax.jit(agents.make_train(cfg, ENV, PARAMS))(key)
     init, run_chunk, n_chunks = agents.make_train_chunks(cfg, ENV, PARAMS, 100)
-    traces = []
-
-    def counted(state):
-        traces.append(1)
-        return run_chunk(state)
-
-    chunk = jax.jit(counted)
+    chunk = jax.jit(chex.assert_max_traces(run_chunk, n=1))
     state, rows = jax.jit(init)(key), []
     for _ in range(n_chunks):
         state, m = chunk(state)
         rows.append(m)
     metrics = jax.tree.map(lambda *x: jnp.concatenate(x), *rows)
-    return single, (state, metrics), n_chunks, len(traces)
+    return single, (state, metrics), n_chunks, chunk
 
 
 def test_chunked_run_is_bit_identical_to_one_scan(chunked_and_single):
     (s1, m1), (s2, m2), n_chunks, _ = chunked_and_single
     assert n_chunks == 4
     assert int(s1.step) == 400 and m1["episodes"].shape == (4,)
-    assert_trees_equal(s1, s2)
-    assert_trees_equal(m1, m2)
+    chex.assert_trees_all_equal(s1, s2, strict=True)  # structure, dtypes, bits
+    chex.assert_trees_all_equal(m1, m2, strict=True)
 
 
 def test_run_chunk_traced_once(chunked_and_single):
-    assert chunked_and_single[3] == 1
+    """The four chunks (each a state of new values) ran through one trace
+    (chex raised in the fixture otherwise) and one compiled program."""
+    chunk = chunked_and_single[3]
+    assert chunk._cache_size() == 1
 
 
 def test_training_changes_params_and_targets_lag(chunked_and_single):
@@ -74,8 +73,7 @@ def test_policy_delay_two_critic_updates_per_actor_update(chunked_and_single):
 
 
 def _assert_close(a, b) -> None:
-    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
-        np.testing.assert_allclose(x, y, rtol=1e-4, atol=1e-5)
+    chex.assert_trees_all_close(a, b, rtol=1e-4, atol=1e-5)
 
 
 def test_vmap_over_keys_matches_individual_runs(chunked_and_single):
@@ -157,6 +155,26 @@ def test_bad_config_raises_before_compiling(kw, field, value, allowed):
         agents.make_train(cfg, ENV, PARAMS)  # raises here, before any tracing
     msg = str(err.value)
     assert f"TD3Config.{field} = {value}" in msg and allowed in msg, msg
+
+
+class _VectorRewardEnv(CountEnv):
+    """CountEnv whose step returns its reward as shape (1,), against the contract."""
+
+    def step(self, key, state, action, params):
+        obs, s, r, term, trunc, info = super().step(key, state, action, params)
+        return obs, s, jnp.reshape(r, (1,)), term, trunc, info
+
+
+def test_a_misshapen_env_step_fails_at_trace_time_naming_it():
+    """chex's shape checks at the env boundary: tracing (no compile) stops at
+    the first step, naming the env and what must be scalar."""
+    env = _VectorRewardEnv()
+    train = agents.make_train(tiny_config(), env, env.default_params)
+    with pytest.raises(AssertionError, match=r"_VectorRewardEnv.step's reward, "
+                                             "terminated, truncated must be scalars"):
+        jax.eval_shape(train, jax.random.PRNGKey(0))
+    jax.eval_shape(agents.make_train(tiny_config(), CountEnv(),
+                                     CountEnv.default_params), jax.random.PRNGKey(0))
 
 
 def test_bad_chunk_steps_raise():
