@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import chex
 import jax
@@ -34,23 +33,13 @@ class ReplayBuffer:
     next_critic_obs: jax.Array | None = None
 
 
-def field_or_item(record: tuple, key: Any) -> Any:
-    """``record[key]``: a field by its name (as the dicts of before read), or by
-    position as for any tuple; the ``__getitem__`` of agents' NamedTuples that
-    older callers index by name."""
-    if isinstance(key, str):
-        return getattr(record, key)
-    return tuple.__getitem__(record, key)
-
-
 class Transition(NamedTuple):
     """Transitions (o, a, r, o', terminated), one or a batch (Brax's Transition).
 
     obs, next_obs: (..., obs_dim); action: (..., action_dim) normalised to
     [-1, 1]; reward: (...,) times reward_scale; terminated: (...,) bool;
     critic_obs, next_critic_obs: (..., critic_obs_dim) for a privileged critic,
-    else None. A field also reads by name, ``t["obs"]``, for callers written
-    against the dict batches of before.
+    else None.
     """
 
     obs: jax.Array
@@ -60,18 +49,6 @@ class Transition(NamedTuple):
     terminated: jax.Array
     critic_obs: jax.Array | None = None
     next_critic_obs: jax.Array | None = None
-
-    __getitem__ = field_or_item
-
-
-def as_transition(batch: Transition | Mapping[str, jax.Array]) -> Transition:
-    """A Transition from itself or a mapping of its field names (missing: None)."""
-    if isinstance(batch, Transition):
-        return batch
-    unknown = set(batch) - set(Transition._fields)
-    if unknown:
-        raise KeyError(f"not fields of a Transition: {sorted(unknown)}")
-    return Transition(*(batch.get(f) for f in Transition._fields))
 
 
 def buffer_init(capacity: int, obs_dim: int, action_dim: int,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import jax
@@ -13,9 +12,7 @@ from flax import struct
 from agents.buffer import (
     ReplayBuffer,
     Transition,
-    as_transition,
     buffer_init,
-    field_or_item,
 )
 from agents.config import TD3Config
 from agents.contract import Env
@@ -121,8 +118,6 @@ class CriticStats(NamedTuple):
     critic_loss: jax.Array
     q: jax.Array
 
-    __getitem__ = field_or_item
-
 
 def critic_inputs(state: TrainState, critic_obs: jax.Array | None,
                   actor_inputs: jax.Array) -> jax.Array:
@@ -135,19 +130,18 @@ def critic_inputs(state: TrainState, critic_obs: jax.Array | None,
 
 
 def td_target(config: TD3Config, nets: Nets, state: TrainState,
-              batch: Transition | Mapping[str, jax.Array],
+              batch: Transition,
               key: jax.Array | None, noise: jax.Array | None = None) -> jax.Array:
     """Eqs. 7-8: y = r + gamma (1 - terminated) min_i Q'_i(o', pi'(o') + clipped eps).
 
     Only `terminated` stops the bootstrap; truncated transitions bootstrap from
     their true final observation (stored as next_obs). Shape (B,). batch: a
-    Transition (or a mapping of its fields; only next_obs, reward, terminated
-    and next_critic_obs are read). noise: standard normal draws of shape (B,
+    Transition (only next_obs, reward, terminated and next_critic_obs are
+    read). noise: standard normal draws of shape (B,
     action_dim), or None to draw them from key. With a privileged critic the
     target actor acts on the next actor observation and the target critics
     judge on the next critic observation (next_critic_obs).
     """
-    batch = as_transition(batch)
     next_obs = state.scaling.obs(batch.next_obs)
     next_critic = critic_inputs(state, batch.next_critic_obs, next_obs)
     a_next = nets.actor.apply(state.actor_target, next_obs)
@@ -162,11 +156,10 @@ def td_target(config: TD3Config, nets: Nets, state: TrainState,
 
 
 def critic_update(config: TD3Config, nets: Nets, state: TrainState,
-                  batch: Transition | Mapping[str, jax.Array],
+                  batch: Transition,
                   key: jax.Array | None, noise: jax.Array | None = None
                   ) -> tuple[TrainState, CriticStats]:
     """Eq. 9 on both critics (summed MSE to the shared target), one Adam step."""
-    batch = as_transition(batch)
     y = td_target(config, nets, state, batch, key, noise)
     obs = critic_inputs(state, batch.critic_obs, state.scaling.obs(batch.obs))
 

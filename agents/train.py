@@ -36,7 +36,7 @@ critics see: the same random draws, env steps and loop.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import chex
@@ -167,8 +167,6 @@ def _env_step(config: TD3Config, nets: Nets, env: Env, env_params: Any,
     """One env step: act, env.step (auto-reset), store (o, a, r x reward_scale,
     final obs, terminated) and, for a privileged critic, the critic
     observations of o and o'; count a finished episode and its return."""
-    if isinstance(draws, Mapping):  # the dict of before (its tests build one)
-        draws = ActionDraws(draws["uniform"], draws["explore"])
     a = _act(config, nets, state, draws.uniform, draws.explore)
     obs, env_state, reward, term, trunc, info = env.step(
         key, state.env_state, state.scaling.action(a), env_params)

@@ -164,7 +164,7 @@ def _updates_only(cfg, env, params, steps: int):
         for j in range(pd):
             b = buffer_gather(state.buffer, idx[j])
             state, _ = critic_update(cfg, nets, state, b, None, noise[j])
-        state, _ = actor_update(cfg, nets, state, b["obs"])
+        state, _ = actor_update(cfg, nets, state, b.obs)
         return state, None
 
     def run(state):

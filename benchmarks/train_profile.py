@@ -114,7 +114,7 @@ def part_seconds(cfg, env, params, state, steps: int, repeats: int) -> dict:
 
     def sample(s, p):
         got = buffer_gather(s.buffer, (batch_idx[0] + s.step) % cfg.batch_size)
-        return s.replace(obs=s.obs + 1e-9 * got["reward"].sum())
+        return s.replace(obs=s.obs + 1e-9 * got.reward.sum())
 
     fixed = buffer_gather(jax.tree.map(lambda x: x[0], state.buffer), batch_idx[0])
 
@@ -124,7 +124,7 @@ def part_seconds(cfg, env, params, state, steps: int, repeats: int) -> dict:
 
     def actor(s, p):
         cobs = fixed.get("critic_obs")
-        return actor_update(cfg, nets, s, fixed["obs"], cobs)[0]
+        return actor_update(cfg, nets, s, fixed.obs, cobs)[0]
 
     per_step = {"env step (auto-reset)": (env_step, 1.0), "reset alone": (reset, None),
                 "acting (actor forward)": (act, 1.0), "buffer add": (add, 1.0),

@@ -17,6 +17,7 @@ from pendulum_env import PendulumEnv, PrivilegedPendulumEnv
 from test_td3_helpers import assert_trees_equal, tiny_config
 
 import agents
+from agents.buffer import Transition
 from agents.td3 import Nets, actor_update, init_state, td_target
 from glider_jax import (
     CRITIC_EXTRAS,
@@ -126,10 +127,10 @@ def test_td_target_reads_next_critic_obs_by_hand():
     cfg, nets, state = _tiny_privileged_state()
     next_obs = np.array([[1.0, 0.0, 0.5], [0.6, 0.8, -2.0]], np.float32)
     next_crit = np.array([[0.0, 0.5, 0.3], [0.9, -2.0, 0.0]], np.float32)
-    batch = {"next_obs": jnp.asarray(next_obs),
-             "next_critic_obs": jnp.asarray(next_crit),
-             "reward": jnp.array([1.5, -0.5]),
-             "terminated": jnp.array([False, True])}
+    batch = Transition(obs=None, action=None, next_obs=jnp.asarray(next_obs),
+                       next_critic_obs=jnp.asarray(next_crit),
+                       reward=jnp.array([1.5, -0.5]),
+                       terminated=jnp.array([False, True]))
     target = jax.jit(lambda s, b: td_target(cfg, nets, s, b, None,
                                             jnp.zeros((2, 1))))
     y = np.asarray(target(state, batch))
@@ -143,7 +144,7 @@ def test_td_target_reads_next_critic_obs_by_hand():
     np.testing.assert_allclose(y, want, rtol=1e-5, atol=1e-6)
     assert abs(q[:, 0].min()) > 1e-3
     # the next critic obs changes y; the critic never sees the actor's obs
-    other = dict(batch, next_critic_obs=batch["next_critic_obs"] + 0.5)
+    other = batch._replace(next_critic_obs=batch.next_critic_obs + 0.5)
     assert not np.allclose(target(state, other)[0], y[0])
 
 
@@ -174,8 +175,8 @@ def test_checkpoint_remembers_the_critic(trained, tmp_path):
                                       SYM)
     sym_meta = agents.read_meta(sym_path)
     assert sym_meta["critic"] == "symmetric" and sym_meta["critic_obs_dim"] is None
-    # a symmetric config's saved form is what it was before the option existed
-    assert "critic" not in sym_meta["config"]
+    # every field is written (a reader of older configs fills what they lack)
+    assert sym_meta["config"]["critic"] == "symmetric"
     with pytest.raises(agents.CheckpointError,
                        match="symmetric critic .* critic = 'privileged'"):
         agents.restore_checkpoint(sym_path, PRIV, PENV, PPARAMS)

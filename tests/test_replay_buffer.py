@@ -37,11 +37,11 @@ def test_wrapped_buffer_holds_the_last_capacity_transitions():
         assert i % CAPACITY == j
         obs, action, reward, next_obs, term = _transition(int(i))
         got = buffer_gather(buf, jnp.asarray(j))
-        np.testing.assert_array_equal(got["obs"], obs)
-        np.testing.assert_array_equal(got["action"], action)
-        assert float(got["reward"]) == float(reward)
-        np.testing.assert_array_equal(got["next_obs"], next_obs)
-        assert bool(got["terminated"]) == bool(term)
+        np.testing.assert_array_equal(got.obs, obs)
+        np.testing.assert_array_equal(got.action, action)
+        assert float(got.reward) == float(reward)
+        np.testing.assert_array_equal(got.next_obs, next_obs)
+        assert bool(got.terminated) == bool(term)
     # The next write overwrites the oldest one left (kept[0]).
     buf = add(buf, *_transition(N_ADD))
     stored = set(np.asarray(buf.obs[:, 0]).astype(int).tolist())
@@ -54,9 +54,9 @@ def test_samples_come_only_from_filled_slots():
     for i in range(3):
         buf = buffer_add(buf, *_transition(i + 1))
     got = buffer_sample(buf, jax.random.PRNGKey(0), 400)
-    assert set(np.asarray(got["obs"][:, 0]).astype(int).tolist()) == {1, 2, 3}
+    assert set(np.asarray(got.obs[:, 0]).astype(int).tolist()) == {1, 2, 3}
     for i in range(3, N_ADD):
         buf = buffer_add(buf, *_transition(i + 1))
     got = buffer_sample(buf, jax.random.PRNGKey(1), 400)
-    drawn = set(np.asarray(got["obs"][:, 0]).astype(int).tolist())
+    drawn = set(np.asarray(got.obs[:, 0]).astype(int).tolist())
     assert drawn == set(range(N_ADD + 1 - CAPACITY, N_ADD + 1))

@@ -11,6 +11,7 @@ from pendulum_env import Box
 from test_td3_helpers import ENV, PARAMS, CountEnv, tiny_config
 
 import agents
+from agents.buffer import Transition
 from agents.checkpoint import abstract_state
 from agents.spaces import make_scaling
 from agents.td3 import Nets, init_state, td_target
@@ -111,8 +112,9 @@ def test_termination_stops_bootstrap_truncation_does_not():
     nets = Nets(cfg, 1)
     state = init_state(cfg, nets, ENV, PARAMS, jax.random.PRNGKey(0))
     next_obs = jnp.array([[1.0, 0.0, 0.5], [1.0, 0.0, 0.5]])
-    batch = {"next_obs": next_obs, "reward": jnp.array([2.0, 2.0]),
-             "terminated": jnp.array([True, False])}
+    batch = Transition(obs=None, action=None, next_obs=next_obs,
+                       reward=jnp.array([2.0, 2.0]),
+                       terminated=jnp.array([True, False]))
     y = td_target(cfg, nets, state, batch, jax.random.PRNGKey(1))
     a = nets.actor.apply(state.actor_target, state.scaling.obs(next_obs))
     q = nets.critic.apply(state.critic_target, state.scaling.obs(next_obs), a)

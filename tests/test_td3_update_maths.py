@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 from test_td3_helpers import ENV, PARAMS, CountEnv, tiny_config
 
-from agents.buffer import buffer_init
+from agents.buffer import Transition, buffer_init
 from agents.spaces import make_scaling
 from agents.td3 import Nets, actor_update, critic_update, init_state, td_target
-from agents.train import _env_step
+from agents.train import ActionDraws, _env_step
 
 GAMMA, TAU = 0.9, 0.2
 POLICY_NOISE, NOISE_CLIP = 0.2, 0.5
@@ -122,8 +122,9 @@ def _setup(lr):
              "action": rng.uniform(-1.0, 1.0, (B, 1)),
              "reward": rng.uniform(-3.0, 0.0, B),
              "terminated": np.arange(B) % 3 == 0}
-    jbatch = {k: jnp.asarray(v, jnp.bool_ if k == "terminated" else jnp.float32)
-              for k, v in batch.items()}
+    jbatch = Transition(**{k: jnp.asarray(v, jnp.bool_ if k == "terminated"
+                                          else jnp.float32)
+                           for k, v in batch.items()})
     return cfg, nets, state, batch, jbatch
 
 
@@ -165,7 +166,7 @@ def test_critic_step_is_eq_9_and_descends_it(setup):
     update = jax.jit(lambda st, b, e: critic_update(cfg, nets, st, b, None, e))
     new, info = update(state, jbatch, jnp.asarray(EPS, jnp.float32))
     before = ref_critic_loss(state.critic, batch, y)
-    np.testing.assert_allclose(float(info["critic_loss"]), before, rtol=1e-5)
+    np.testing.assert_allclose(float(info.critic_loss), before, rtol=1e-5)
     assert ref_critic_loss(new.critic, batch, y) < before
     # Adam's first step is -lr g / (|g| + 1e-8): the sign of each move is -sign(g).
     def loss(critic):  # eq. 9 again, in jnp (float32) for its gradient
@@ -240,7 +241,7 @@ def test_stored_terminations_keep_their_final_obs():
         scaling=make_scaling(env.observation_space(None), env.action_space(None),
                              True),
         buffer=buffer_init(cfg.buffer_size, 12, 2), env_state=env_state, obs=obs0)
-    draws = {"uniform": jnp.zeros(2), "explore": jnp.zeros(2)}
+    draws = ActionDraws(uniform=jnp.zeros(2), explore=jnp.zeros(2))
 
     @jax.jit
     def run(state):
