@@ -10,14 +10,12 @@ import jax.numpy as jnp
 from flax import struct
 
 
-@struct.dataclass
-class ReplayBuffer:
-    """Transitions (o, a, r, o', terminated) in arrays of leading size `capacity`.
+class Transition(NamedTuple):
+    """Transitions (o, a, r, o', terminated), one or a batch (Brax's Transition).
 
-    obs, next_obs: (capacity, obs_dim); action: (capacity, action_dim) normalised
-    to [-1, 1]; reward: (capacity,) already multiplied by reward_scale;
-    terminated: (capacity,) bool; ptr: next write index; size: filled entries.
-    critic_obs, next_critic_obs: (capacity, critic_obs_dim), the critic's
+    obs, next_obs: (..., obs_dim); action: (..., action_dim) normalised to
+    [-1, 1]; reward: (...,) times reward_scale; terminated: (...,) bool;
+    critic_obs, next_critic_obs: (..., critic_obs_dim), the critic's
     observations of o and o', only for a privileged critic (None otherwise, so a
     symmetric agent's buffer holds and costs nothing more).
     """
@@ -27,28 +25,22 @@ class ReplayBuffer:
     reward: jax.Array
     next_obs: jax.Array
     terminated: jax.Array
+    critic_obs: jax.Array | None = None
+    next_critic_obs: jax.Array | None = None
+
+
+@struct.dataclass
+class ReplayBuffer:
+    """``capacity`` transitions in ring order: ``rows`` a Transition whose
+    arrays lead with capacity; ptr: the next write index; size: filled rows."""
+
+    rows: Transition
     ptr: jax.Array
     size: jax.Array
-    critic_obs: jax.Array | None = None
-    next_critic_obs: jax.Array | None = None
 
-
-class Transition(NamedTuple):
-    """Transitions (o, a, r, o', terminated), one or a batch (Brax's Transition).
-
-    obs, next_obs: (..., obs_dim); action: (..., action_dim) normalised to
-    [-1, 1]; reward: (...,) times reward_scale; terminated: (...,) bool;
-    critic_obs, next_critic_obs: (..., critic_obs_dim) for a privileged critic,
-    else None.
-    """
-
-    obs: jax.Array
-    action: jax.Array
-    reward: jax.Array
-    next_obs: jax.Array
-    terminated: jax.Array
-    critic_obs: jax.Array | None = None
-    next_critic_obs: jax.Array | None = None
+    @property
+    def capacity(self) -> int:
+        return self.rows.reward.shape[0]
 
 
 def buffer_init(capacity: int, obs_dim: int, action_dim: int,
@@ -58,17 +50,16 @@ def buffer_init(capacity: int, obs_dim: int, action_dim: int,
     critic_obs_dim when that is given)."""
     critic = (None if critic_obs_dim is None
               else jnp.zeros((capacity, critic_obs_dim), dtype))
-    return ReplayBuffer(
+    rows = Transition(
         obs=jnp.zeros((capacity, obs_dim), dtype),
         action=jnp.zeros((capacity, action_dim), dtype),
         reward=jnp.zeros((capacity,), dtype),
         next_obs=jnp.zeros((capacity, obs_dim), dtype),
         terminated=jnp.zeros((capacity,), bool),
-        ptr=jnp.zeros((), jnp.int32),
-        size=jnp.zeros((), jnp.int32),
         critic_obs=critic,
-        next_critic_obs=None if critic is None else jnp.zeros_like(critic),
-    )
+        next_critic_obs=None if critic is None else jnp.zeros_like(critic))
+    return ReplayBuffer(rows=rows, ptr=jnp.zeros((), jnp.int32),
+                        size=jnp.zeros((), jnp.int32))
 
 
 def buffer_add(buf: ReplayBuffer, obs: jax.Array, action: jax.Array,
@@ -79,35 +70,22 @@ def buffer_add(buf: ReplayBuffer, obs: jax.Array, action: jax.Array,
 
     critic_obs and next_critic_obs are required exactly when the buffer holds
     critic observations."""
-    i = buf.ptr
-    capacity = buf.reward.shape[0]
-    msg = "buffer_add: one transition, shaped as the buffer's rows"
-    chex.assert_shape([obs, next_obs], buf.obs.shape[1:], custom_message=msg)
-    chex.assert_shape(action, buf.action.shape[1:], custom_message=msg)
-    chex.assert_rank([reward, terminated], 0, custom_message=msg)
-    extra = {}
-    if buf.critic_obs is not None:
-        if critic_obs is None or next_critic_obs is None:
-            raise ValueError("buffer_add: this buffer holds critic observations; "
-                             "pass critic_obs and next_critic_obs")
-        chex.assert_shape([critic_obs, next_critic_obs], buf.critic_obs.shape[1:],
-                          custom_message=msg)
-        dt = buf.critic_obs.dtype
-        extra = {"critic_obs": buf.critic_obs.at[i].set(critic_obs.astype(dt)),
-                 "next_critic_obs": buf.next_critic_obs.at[i].set(
-                     next_critic_obs.astype(dt))}
-    elif critic_obs is not None or next_critic_obs is not None:
+    holds_critic = buf.rows.critic_obs is not None
+    if holds_critic and (critic_obs is None or next_critic_obs is None):
+        raise ValueError("buffer_add: this buffer holds critic observations; "
+                         "pass critic_obs and next_critic_obs")
+    if not holds_critic and (critic_obs is not None or next_critic_obs is not None):
         raise ValueError("buffer_add: this buffer holds no critic observations")
-    return buf.replace(
-        obs=buf.obs.at[i].set(obs.astype(buf.obs.dtype)),
-        action=buf.action.at[i].set(action.astype(buf.action.dtype)),
-        reward=buf.reward.at[i].set(reward.astype(buf.reward.dtype)),
-        next_obs=buf.next_obs.at[i].set(next_obs.astype(buf.obs.dtype)),
-        terminated=buf.terminated.at[i].set(terminated),
-        ptr=(i + 1) % capacity,
-        size=jnp.minimum(buf.size + 1, capacity),
-        **extra,
-    )
+    row = Transition(obs, action, reward, next_obs, terminated, critic_obs,
+                     next_critic_obs)
+    chex.assert_trees_all_equal_shapes(
+        row, jax.tree.map(lambda col: col[0], buf.rows),
+        custom_message="buffer_add: one transition, shaped as the buffer's rows")
+    i = buf.ptr
+    rows = jax.tree.map(lambda col, x: col.at[i].set(x.astype(col.dtype)),
+                        buf.rows, row)
+    return buf.replace(rows=rows, ptr=(i + 1) % buf.capacity,
+                       size=jnp.minimum(buf.size + 1, buf.capacity))
 
 
 def buffer_sample(buf: ReplayBuffer, key: jax.Array, batch_size: int
@@ -121,12 +99,7 @@ def buffer_sample(buf: ReplayBuffer, key: jax.Array, batch_size: int
 def buffer_gather(buf: ReplayBuffer, idx: jax.Array) -> Transition:
     """The transitions at indices `idx` (any shape), with critic_obs and
     next_critic_obs when the buffer holds them (else None)."""
-    critic = buf.critic_obs is not None
-    return Transition(
-        obs=buf.obs[idx], action=buf.action[idx], reward=buf.reward[idx],
-        next_obs=buf.next_obs[idx], terminated=buf.terminated[idx],
-        critic_obs=buf.critic_obs[idx] if critic else None,
-        next_critic_obs=buf.next_critic_obs[idx] if critic else None)
+    return jax.tree.map(lambda col: col[idx], buf.rows)
 
 
 def buffer_nbytes(capacity: int, obs_dim: int, action_dim: int,

@@ -94,21 +94,27 @@ class TD3Config:
         existed fills them in (sweeps.storage.schema.migrate_config for a run
         folder).
         """
-        out = {}
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, jax.core.Tracer):
-                v = "<traced>"
-            elif isinstance(v, tuple):
-                v = list(v)
-            elif not isinstance(v, bool | int | float | type(None) | str):
-                v = np.asarray(v).tolist()
-            out[f.name] = v
-        return out
+        return config_to_dict(self)
 
     def fingerprint(self) -> str:
         """A canonical JSON string identifying this configuration."""
         return json.dumps(self.to_dict(), sort_keys=True)
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """A learner config dataclass as plain JSON: every field, tuples as lists,
+    array leaves as nested lists, traced leaves (inside a vmap) as "<traced>"."""
+    out = {}
+    for f in dataclasses.fields(config):
+        v = getattr(config, f.name)
+        if isinstance(v, jax.core.Tracer):
+            v = "<traced>"
+        elif isinstance(v, tuple):
+            v = list(v)
+        elif not isinstance(v, bool | int | float | type(None) | str):
+            v = np.asarray(v).tolist()
+        out[f.name] = v
+    return out
 
 
 def stack_configs(configs: list[TD3Config]) -> TD3Config:

@@ -11,7 +11,6 @@ APG (brax/training/agents/apg) uses the same horizon, clip and Adam betas.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from typing import Any
@@ -20,8 +19,9 @@ import jax
 import numpy as np
 from flax import struct
 
+from agents.config import config_to_dict
 from agents.contract import Env, has_critic_observation
-from agents.validate import space_dim
+from agents.validate import check_env_dims
 
 
 def _static(default: Any) -> Any:
@@ -99,17 +99,7 @@ class SHACConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (traced leaves as "<traced>", arrays as lists)."""
-        out = {}
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, jax.core.Tracer):
-                v = "<traced>"
-            elif isinstance(v, tuple):
-                v = list(v)
-            elif not isinstance(v, bool | int | float | type(None) | str):
-                v = np.asarray(v).tolist()
-            out[f.name] = v
-        return out
+        return config_to_dict(self)
 
     def fingerprint(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
@@ -207,12 +197,7 @@ def validate_shac_config(config: SHACConfig, env: Env | None = None,
     if env is None:
         return
     params = env.default_params if env_params is None else env_params
-    obs_dim = space_dim(env.observation_space(params), "observation_space")
-    act_dim = space_dim(env.action_space(params), "action_space")
-    if config.obs_dim is not None and config.obs_dim != obs_dim:
-        _fail("obs_dim", config.obs_dim, f"{obs_dim} (the env's) or None")
-    if config.action_dim is not None and config.action_dim != act_dim:
-        _fail("action_dim", config.action_dim, f"{act_dim} (the env's) or None")
+    check_env_dims(config, env, params)
     if config.privileged_critic and not has_critic_observation(env):
         _fail("critic", config.critic,
               f"'symmetric' for {type(env).__name__}, which has no "

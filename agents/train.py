@@ -202,10 +202,10 @@ def _iteration_draws(config: TD3Config, state: TrainState
     update_every, capacity)) and target-smoothing noise.
     """
     pd, batch, ue = config.policy_delay, config.batch_size, config.update_every
-    act_dim = state.buffer.action.shape[-1]
+    act_dim = state.buffer.rows.action.shape[-1]
     key, k_uni, k_expl, k_env, k_idx, k_tgt = jax.random.split(state.key, 6)
     size = jnp.minimum(state.buffer.size + ue * (1 + jnp.arange(pd)),
-                       state.buffer.reward.shape[0])
+                       state.buffer.capacity)
     action = ActionDraws(
         uniform=jax.random.uniform(k_uni, (pd, ue, act_dim), jnp.float32, -1.0,
                                    1.0),

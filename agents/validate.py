@@ -30,10 +30,8 @@ def _range_text(lo: float, hi: float, lo_in: bool, hi_in: bool) -> str:
     return f"{'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'}"
 
 
-def _fail(name: str, value: Any, allowed: str) -> None:
-    raise ValueError(
-        f"TD3Config.{name} = {value!r} is invalid; allowed: {allowed}"
-    )
+def _fail(name: str, value: Any, allowed: str, owner: str = "TD3Config") -> None:
+    raise ValueError(f"{owner}.{name} = {value!r} is invalid; allowed: {allowed}")
 
 
 def _check_numeric(config: TD3Config) -> None:
@@ -99,6 +97,20 @@ def space_dim(space: Any, what: str) -> int:
     return int(shape[0])
 
 
+def check_env_dims(config: Any, env: Env, params: Any) -> None:
+    """A learner config's obs_dim / action_dim (None: the env's) against the
+    env's spaces; ValueError naming the field, its value and what is allowed."""
+    obs_dim = space_dim(env.observation_space(params), "observation_space")
+    act_dim = space_dim(env.action_space(params), "action_space")
+    owner = type(config).__name__
+    if config.obs_dim is not None and config.obs_dim != obs_dim:
+        _fail("obs_dim", config.obs_dim,
+              f"{obs_dim} (env.observation_space shape ({obs_dim},)) or None", owner)
+    if config.action_dim is not None and config.action_dim != act_dim:
+        _fail("action_dim", config.action_dim,
+              f"{act_dim} (env.action_space shape ({act_dim},)) or None", owner)
+
+
 def validate_config(config: TD3Config, env: Env | None = None,
                     env_params: Any = None) -> None:
     """Raise ValueError naming the field, its value and the allowed range.
@@ -115,14 +127,7 @@ def validate_config(config: TD3Config, env: Env | None = None,
     if env is None:
         return
     params = env.default_params if env_params is None else env_params
-    obs_dim = space_dim(env.observation_space(params), "observation_space")
-    act_dim = space_dim(env.action_space(params), "action_space")
-    if config.obs_dim is not None and config.obs_dim != obs_dim:
-        _fail("obs_dim", config.obs_dim,
-              f"{obs_dim} (env.observation_space shape ({obs_dim},)) or None")
-    if config.action_dim is not None and config.action_dim != act_dim:
-        _fail("action_dim", config.action_dim,
-              f"{act_dim} (env.action_space shape ({act_dim},)) or None")
+    check_env_dims(config, env, params)
     if config.privileged_critic:
         if not has_critic_observation(env):
             _fail("critic", config.critic,

@@ -159,7 +159,7 @@ def _updates_only(cfg, env, params, steps: int):
         key, k_idx, k_tgt = jax.random.split(state.key, 3)
         idx = jax.random.randint(k_idx, (pd, batch), 0, state.buffer.size)
         noise = jax.random.normal(
-            k_tgt, (pd, batch, state.buffer.action.shape[-1]))
+            k_tgt, (pd, batch, state.buffer.rows.action.shape[-1]))
         state = state.replace(key=key)
         for j in range(pd):
             b = buffer_gather(state.buffer, idx[j])

@@ -69,18 +69,20 @@ def test_same_draws_for_both_critics(trained):
     """Only what the critics see differs: the warm-up (uniform actions from the
     same keys, no updates) is the same flight for both."""
     sym, priv = trained["symmetric"][0], trained["privileged"][0]
-    np.testing.assert_array_equal(sym.buffer.obs[:, :100], priv.buffer.obs[:, :100])
-    np.testing.assert_array_equal(sym.buffer.action[:, :100],
-                                  priv.buffer.action[:, :100])
+    np.testing.assert_array_equal(sym.buffer.rows.obs[:, :100],
+                                  priv.buffer.rows.obs[:, :100])
+    np.testing.assert_array_equal(sym.buffer.rows.action[:, :100],
+                                  priv.buffer.rows.action[:, :100])
     assert_trees_equal(sym.env_state, priv.env_state)  # the same uniform keys
 
 
 def test_buffer_holds_critic_obs_only_when_privileged(trained):
     sym, priv = trained["symmetric"][0], trained["privileged"][0]
-    assert sym.buffer.critic_obs is None and sym.buffer.next_critic_obs is None
+    rows = sym.buffer.rows
+    assert rows.critic_obs is None and rows.next_critic_obs is None
     assert sym.critic_scaling is None
     assert len(jax.tree.leaves(sym.buffer)) == 7  # as before the option existed
-    b = jax.tree.map(lambda x: np.asarray(x[0]), priv.buffer)
+    b = jax.tree.map(lambda x: np.asarray(x[0]), priv.buffer.rows)
     assert b.critic_obs.shape == b.next_critic_obs.shape == (500, 3)
     # critic obs (th, thdot, left) describe the same states as the obs
     np.testing.assert_allclose(np.cos(b.critic_obs[:400, 0]), b.obs[:400, 0],

@@ -31,7 +31,7 @@ def test_wrapped_buffer_holds_the_last_capacity_transitions():
         assert int(buf.size) == len(kept)
         assert int(buf.ptr) == (i + 1) % CAPACITY
     # Slot j holds the transition written there last: i = j (mod capacity).
-    stored = np.asarray(buf.obs[:, 0]).astype(int)
+    stored = np.asarray(buf.rows.obs[:, 0]).astype(int)
     assert sorted(stored.tolist()) == sorted(kept)
     for j, i in enumerate(stored):
         assert i % CAPACITY == j
@@ -44,7 +44,7 @@ def test_wrapped_buffer_holds_the_last_capacity_transitions():
         assert bool(got.terminated) == bool(term)
     # The next write overwrites the oldest one left (kept[0]).
     buf = add(buf, *_transition(N_ADD))
-    stored = set(np.asarray(buf.obs[:, 0]).astype(int).tolist())
+    stored = set(np.asarray(buf.rows.obs[:, 0]).astype(int).tolist())
     assert stored == set(list(kept)[1:]) | {N_ADD}
 
 

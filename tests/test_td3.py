@@ -86,7 +86,7 @@ def test_vmap_over_keys_matches_individual_runs(chunked_and_single):
     _assert_close(one.buffer, alone.buffer)
     _assert_close(one.actor, alone.actor)
     _assert_close(one.critic_target, alone.critic_target)
-    assert not np.allclose(batched.buffer.obs[0], batched.buffer.obs[1])
+    assert not np.allclose(batched.buffer.rows.obs[0], batched.buffer.rows.obs[1])
 
 
 @pytest.mark.slow  # 12 s; keeps the default suite under 10 min
@@ -125,8 +125,9 @@ def test_termination_stops_bootstrap_truncation_does_not():
 
 def test_buffer_stores_final_obs_at_truncation(chunked_and_single):
     (s, _), _, _, _ = chunked_and_single
-    b = jax.tree.map(np.asarray, s.buffer)
-    assert int(b.size) == 400 and not np.any(b.terminated)
+    assert int(s.buffer.size) == 400
+    b = jax.tree.map(np.asarray, s.buffer.rows)
+    assert not np.any(b.terminated)
     cont = np.abs(b.next_obs[:399] - b.obs[1:400]).max(axis=1)
     assert np.all(cont[:199] == 0) and np.all(cont[200:399] == 0)
     assert cont[199] > 0  # the step that truncated: next_obs is not the reset obs

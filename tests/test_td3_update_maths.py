@@ -251,7 +251,7 @@ def test_stored_terminations_keep_their_final_obs():
 
         return jax.lax.scan(body, state, None, length=12)[0]
 
-    b = jax.tree.map(np.asarray, run(state).buffer)
+    b = jax.tree.map(np.asarray, run(state).buffer.rows)
     t = np.arange(12) % 5
     np.testing.assert_array_equal(b.obs[:12, 0], t)
     np.testing.assert_array_equal(b.next_obs[:12, 0], t + 1)
