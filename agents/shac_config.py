@@ -21,7 +21,7 @@ from flax import struct
 
 from agents.config import config_to_dict
 from agents.contract import Env, has_critic_observation
-from agents.validate import check_env_dims
+from agents.validate import checked_params
 
 
 def _static(default: Any) -> Any:
@@ -190,15 +190,10 @@ def validate_shac_config(config: SHACConfig, env: Env | None = None,
     assumed (the contract), and critic="privileged" needs its critic
     observation.
     """
-    if not isinstance(config, SHACConfig):
-        raise TypeError(f"expected a SHACConfig, got {type(config).__name__}")
-    _check_numeric(config)
-    _check_static(config)
-    if env is None:
-        return
-    params = env.default_params if env_params is None else env_params
-    check_env_dims(config, env, params)
-    if config.privileged_critic and not has_critic_observation(env):
+    checked_params(config, SHACConfig, (_check_numeric, _check_static), env,
+                   env_params)
+    if env is not None and config.privileged_critic and not has_critic_observation(
+            env):
         _fail("critic", config.critic,
               f"'symmetric' for {type(env).__name__}, which has no "
               "critic_observation (agents/contract.py PrivilegedEnv)")

@@ -97,6 +97,22 @@ def space_dim(space: Any, what: str) -> int:
     return int(shape[0])
 
 
+def checked_params(config: Any, kind: type, checks, env: Env | None,
+                   env_params: Any) -> Any:
+    """The checks every learner config passes: its type, then ``checks`` (each
+    ``check(config)``), then with an env its obs and action dims; returns the
+    env params checked against (None without an env)."""
+    if not isinstance(config, kind):
+        raise TypeError(f"expected a {kind.__name__}, got {type(config).__name__}")
+    for check in checks:
+        check(config)
+    if env is None:
+        return None
+    params = env.default_params if env_params is None else env_params
+    check_env_dims(config, env, params)
+    return params
+
+
 def check_env_dims(config: Any, env: Env, params: Any) -> None:
     """A learner config's obs_dim / action_dim (None: the env's) against the
     env's spaces; ValueError naming the field, its value and what is allowed."""
@@ -120,14 +136,10 @@ def validate_config(config: TD3Config, env: Env | None = None,
     action_dim are checked against env.observation_space / env.action_space,
     and critic="privileged" needs the env's critic observation (a 1-D Box).
     """
-    if not isinstance(config, TD3Config):
-        raise TypeError(f"expected a TD3Config, got {type(config).__name__}")
-    _check_numeric(config)
-    _check_static(config)
+    params = checked_params(config, TD3Config, (_check_numeric, _check_static), env,
+                            env_params)
     if env is None:
         return
-    params = env.default_params if env_params is None else env_params
-    check_env_dims(config, env, params)
     if config.privileged_critic:
         if not has_critic_observation(env):
             _fail("critic", config.critic,
