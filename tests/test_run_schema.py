@@ -106,10 +106,16 @@ def _differing_lines(a: Path, b: Path) -> list[str]:
 
 
 def test_committed_reports_redraw_from_their_folders(tmp_path):
-    """From what each committed folder ships, its report (and B1's and S5's
-    figures and summaries) redraw as committed; only the line naming the commit
-    that draws them differs."""
-    from sweeps.analysis import combinatorial_figures, combinatorial_report, report
+    """From what each committed folder ships, its report, summary and figures
+    redraw as committed (the paper run's flight figures need trajectories.npz,
+    which it does not ship); only the line naming the commit that draws them
+    differs."""
+    from sweeps.analysis import (
+        combinatorial_figures,
+        combinatorial_report,
+        figures,
+        report,
+    )
     from sweeps.analysis import robust as robust_analysis
     from sweeps.stages.robust import CONDITIONS
 
@@ -118,6 +124,11 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
         copies[name] = tmp_path / name
         shutil.copytree(ROOT / "docs" / name, copies[name])
     report.write_report(copies["paper-run"])
+    paper_summary = report.read_results(copies["paper-run"]).summary
+    paper_figures = copies["paper-run"] / schema.FIGURES
+    figures.fig_strips(paper_summary, paper_figures)  # Figs. 8, 10, 12, 13
+    figures.fig16_retrained(paper_summary, paper_figures)
+    figures.training_curves(copies["paper-run"], paper_figures)
     combinatorial_figures.make_all(copies["full-run"])
     combinatorial_report.write_report(copies["full-run"])
     robust_analysis.redraw(copies["robust-run"], {c.name: c.what for c in CONDITIONS})
@@ -125,8 +136,11 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
         diff = _differing_lines(ROOT / "docs" / name / "report.md",
                                 folder / "report.md")
         assert all(line.startswith(DRAWN_BY) for line in diff), (name, diff)
+    paper = ("fig08_missing_cue", "fig10_single_cue", "fig12_tau_pairs",
+             "fig13_aw_pairs", "fig16_retrained", "training_curves")
     same = ["full-run/summary.json", "robust-run/summary.json", "robust-run/robust.png",
             *(f"full-run/figures/{f.name}" for f in
-              (ROOT / "docs/full-run/figures").glob("*.png"))]
+              (ROOT / "docs/full-run/figures").glob("*.png")),
+            *(f"paper-run/figures/{name}.png" for name in paper)]
     for rel in same:
         assert (ROOT / "docs" / rel).read_bytes() == (tmp_path / rel).read_bytes(), rel
