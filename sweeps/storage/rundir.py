@@ -59,10 +59,18 @@ def git_revision() -> str:
     return _git("rev-parse", "HEAD") or "unknown"
 
 
+#: What makes a run's numbers: the packages and the project file (a run's own
+#: outputs, docs and tests do not count as a dirty tree).
+CODE_PATHS = ("glider_jax", "agents", "pilots", "sweeps", "pyproject.toml")
+
+
 def git_dirty() -> bool | None:
-    """Whether the source tree differs from its commit (tracked changes or new
-    files git does not ignore), or None without git."""
-    out = _git("status", "--porcelain")
+    """Whether the code (CODE_PATHS) differs from its commit: changes to
+    tracked files or new files git does not ignore; None without git."""
+    root = _git("rev-parse", "--show-toplevel")
+    if root is None:
+        return None
+    out = _git("-C", root, "status", "--porcelain", "--", *CODE_PATHS)
     return None if out is None else bool(out)
 
 
