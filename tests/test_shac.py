@@ -272,6 +272,7 @@ def test_train_command_records_the_learner():
     from sweeps.cli.train import train_spec
     from sweeps.spec import SHAC_STEPS, StudySpec
     from sweeps.stages.train import learner_config
+    from sweeps.storage.schema import migrate_spec
 
     def args(**kw):
         base = dict(cues="tau,V_w", seeds=2, steps=None, train_start=None,
@@ -287,7 +288,7 @@ def test_train_command_records_the_learner():
     assert train_spec(args()).learner == "td3"
     legacy = {k: v for k, v in train_spec(args()).to_dict().items()
               if k != "learner"}
-    assert StudySpec.from_dict(legacy).learner == "td3"
+    assert StudySpec.from_dict(migrate_spec(legacy, version=1)).learner == "td3"
 
 
 @pytest.mark.slow

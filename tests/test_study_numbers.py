@@ -288,7 +288,7 @@ def test_s4_ranking_intervals_and_r_over_optimum_in_the_report(study):
     agent's mean R, its 95 % bootstrap interval, mean / optimum, and the paper's
     figure: the mean over training starts of the best seed's mean R, with the
     mean of its R / optimum over the starts."""
-    from sweeps.analysis.intervals import mean_interval
+    from sweeps.analysis.intervals import BOOTSTRAP_SEED, group_seed, mean_interval
 
     rows, summary, opt_rows, report = study
     optimum = _optimum(opt_rows)
@@ -298,8 +298,12 @@ def test_s4_ranking_intervals_and_r_over_optimum_in_the_report(study):
     for key, r in _s4_best(rows).items():
         by_combo[key.split("@")[0]].append(r)
     agents_means = _s4_agent_means(rows)
-    # the bootstrap of the i-th combo (in agent order) draws from seed 0 + i
-    seed = {combo: i for i, combo in enumerate(agents_means)}
+    # each combo's bootstrap draws from the run's seed hashed with its name
+    seed = {combo: group_seed(BOOTSTRAP_SEED, combo) for combo in agents_means}
+    best_of = {c: sum(sum(r[s] for s in flown) / len(flown) for r in runs)
+               / len(runs) for c, runs in by_combo.items()}
+    best_rank = {c: k for k, c in enumerate(sorted(best_of, key=lambda c:
+                                                   -best_of[c]), start=1)}
     table = _table_rows(report, "| rank | cues | agents |")
     assert [c[1] for c in table] == sorted(
         agents_means, key=lambda k: -sum(agents_means[k]) / len(agents_means[k]))
@@ -321,9 +325,10 @@ def test_s4_ranking_intervals_and_r_over_optimum_in_the_report(study):
                    for r in runs) / len(runs)
         _near(cells[5].replace(",", ""), best, 0)
         _near(cells[6], frac, 2)
+        assert int(cells[7]) == best_rank[cells[1]]  # the paper's statistic's rank
         below = table[rank] if rank < len(table) else None
         if below is None:
-            assert cells[7] == "-"
+            assert cells[8] == "-"
         else:
             high_next = mean_interval(agents_means[below[1]], seed[below[1]])[2]
-            assert cells[7] == ("yes" if low > high_next else "no")
+            assert cells[8] == ("yes" if low > high_next else "no")
