@@ -97,6 +97,37 @@ def show(path: Path):
                   (len(chunks) - 1 - np.argmax(dv[::-1], axis=0)).tolist())
 
 
+
+
+def table(paths, label_set=None):
+    """Markdown: one row per run (and cue set), R / B2 mean (median) per condition
+    at its last evaluated chunk."""
+    names = list(B2)
+    print("| run | " + " | ".join(names) + " | mean non-paper |")
+    print("|---|" + "---:|" * (len(names) + 1))
+    for p in paths:
+        r = json.loads((Path(p) / "result.json").read_text())
+        fin = r["final"]["s5"] if "final" in r else r["s5"][max(r["s5"], key=int)]["s5"]
+        sets = [",".join(c) for c in r.get("agent_cues", [])]
+        for lab in (sorted(set(sets)) if len(set(sets)) > 1 else [None]):
+            ix = ([i for i, c in enumerate(sets) if c == lab] if lab else
+                  list(range(len(next(iter(fin.values()))["ratio"]))))
+            cells, non = [], []
+            for n in names:
+                if n not in fin:
+                    cells.append("")
+                    continue
+                x = np.asarray(fin[n]["ratio"])[ix]
+                cells.append(f"{x.mean():.2f} ({np.median(x):.2f})")
+                if n != "paper":
+                    non.append(x.mean())
+            print(f"| {Path(p).name}{' ' + lab if lab else ''} | " + " | ".join(cells)
+                  + f" | {np.mean(non):.2f} |")
+
+
 if __name__ == "__main__":
-    for p in sys.argv[1:]:
-        show(Path(p))
+    if sys.argv[1] == "--table":
+        table(sys.argv[2:])
+    else:
+        for p in sys.argv[1:]:
+            show(Path(p))
