@@ -42,7 +42,6 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
 from glider_jax.allen import AllenUpdraft, allen_scales

@@ -24,6 +24,10 @@ from glider_jax.real_air import (
 )
 from glider_jax.varied_air import TYPICAL_CUE_NOISE
 
+# Issue 23's research module (not yet wired into the study): its checks draw
+# and fly many episodes (about 2 min on 2 cores), so they run with the slow ones.
+pytestmark = pytest.mark.slow
+
 N = 4000
 
 

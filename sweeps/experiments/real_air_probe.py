@@ -31,7 +31,6 @@ from agents.evaluate import batched_rollouts
 from glider_jax import SoaringEnv
 from glider_jax.memory import CueMemory
 from glider_jax.real_air import (
-    AIR_EXTRAS,
     RealAirDistribution,
     RealAirEnv,
 )

@@ -52,7 +52,8 @@ def bars(s5):
     non = [k for k in NON_PAPER if k in ratio]
     return {"median>=0.6 everywhere": all(med[k] >= 0.6 for k in non),
             "worst median": min(((med[k], k) for k in non), default=None),
-            "mean over non-paper": float(np.mean([mean[k] for k in non])) if non else None,
+            "mean over non-paper": (float(np.mean([mean[k] for k in non]))
+                                    if non else None),
             "paper mean": mean.get("paper")}
 
 
@@ -78,11 +79,13 @@ def show(path: Path):
         s5 = v["s5"]
         if lab is not None:
             ix = [i for i, c in enumerate(sets) if c == lab]
-            s5 = {n: {"R": [x["R"][i] for i in ix], "ratio": [x["ratio"][i] for i in ix]}
+            s5 = {n: {"R": [x["R"][i] for i in ix],
+                      "ratio": [x["ratio"][i] for i in ix]}
                   for n, x in s5.items()}
         print(f" S5 at chunk {k}{' ' + lab if lab else ''}:")
         for name, x in s5.items():
-            print(f"   {name:20s} R {np.mean(x['R']):6.0f} ratio {np.mean(x['ratio']):5.2f}"
+            print(f"   {name:20s} R {np.mean(x['R']):6.0f} ratio "
+                  f"{np.mean(x['ratio']):5.2f}"
                   f" median {np.median(x['ratio']):5.2f} seeds "
                   f"{np.round(x['ratio'], 2).tolist()}")
         print("   bars:", bars(s5))
