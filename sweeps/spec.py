@@ -65,7 +65,9 @@ MAX_MEMORY_FRAMES = 16
 #: Most validation flights per agent (StudySpec.validation_headings).
 MAX_VALIDATION_HEADINGS = 64
 #: The training airs a study may use (StudySpec.air).
-AIRS: tuple[str, ...] = ("paper", "varied")
+AIRS: tuple[str, ...] = ("paper", "varied", "real")
+#: Which snapshot of each agent a study keeps (StudySpec.snapshot).
+SNAPSHOTS: tuple[str, ...] = ("best", "last")
 #: S5's air conditions (sweeps.stages.robust.CONDITIONS, in this order); named
 #: here so the command line lists them without importing the simulator.
 AIR_CONDITIONS: tuple[str, ...] = (
@@ -184,9 +186,12 @@ class StudySpec:
     #: 12 cues unmasked and the altitude, glider_jax.SoaringEnv.critic_observation)
     #: or "symmetric" (the actor's own cues, as in the paper).
     critic: str = "privileged"
-    #: The training air: "paper" (the Gaussian of eq. 5) or "varied" (drawn per
-    #: episode, glider_jax.varied_air: domain randomisation, beyond the paper).
-    #: Validation and evaluation flights fly the paper's air either way.
+    #: The training air (AIRS): "paper" (the Gaussian of eq. 5), "varied" (drawn
+    #: per episode, glider_jax.varied_air: domain randomisation, beyond the
+    #: paper) or "real" (glider_jax.real_air: a mixture that keeps the paper's
+    #: air, with a difficulty ramp and the air in the critic's view;
+    #: sweeps.stages.train.real_air_env). Validation and evaluation flights fly
+    #: the paper's air either way.
     air: str = "paper"
     #: Env steps per critic update (agents.TD3Config.update_every; 2 is the
     #: paper's 2 s update interval) and replay transitions kept per agent (a
@@ -212,6 +217,11 @@ class StudySpec:
     #: (agents.SHACConfig: short-horizon actor-critic through the simulator's
     #: gradients, sweeps.stages.train.shac_config).
     learner: str = "td3"
+    #: The snapshot each agent keeps (SNAPSHOTS): "best", the one with the
+    #: highest validation R in the paper's air (sweeps.stages.select), or "last",
+    #: the final chunk's (real air: validation in the paper's air would prefer
+    #: snapshots from before the air got hard; docs/real-air-run/notes.md).
+    snapshot: str = "best"
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
@@ -219,7 +229,8 @@ class StudySpec:
             raise ValueError(f"train_heading_spread_deg = {spread!r} is out of range;"
                              " allowed: 0 to 180 (degrees)")
         for name, allowed in (("air", AIRS), ("critic", CRITICS),
-                              ("learner", LEARNERS), ("group", GROUPS)):
+                              ("learner", LEARNERS), ("group", GROUPS),
+                              ("snapshot", SNAPSHOTS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} = {getattr(self, name)!r} is unknown; "
                                  f"allowed: {', '.join(allowed)}")
@@ -304,6 +315,12 @@ PRESETS: dict[str, StudySpec] = {
     "quick": dataclasses.replace(
         StudySpec(), preset="quick", total_steps=20_000, s0_seeds=3,
         s4_combos=(("tau", "V_w"), ("tau", "a_w"), ("tau",)), **_PREVIEW),
+    # The paper's 88 agents trained in real air (issue 23; docs/real-air-run):
+    # the paper's 2 s update interval (half the update cost of a 2.1x dearer
+    # env step) and the last snapshot kept.
+    "real-air": dataclasses.replace(
+        StudySpec(), preset="real-air", air="real", update_every=2,
+        snapshot="last"),
     # For the end-to-end tests: a handful of agents, a few chunks.
     "tiny": dataclasses.replace(
         StudySpec(), preset="tiny", total_steps=600, s0_seeds=2, s4_seeds=2,

@@ -127,7 +127,8 @@ def train_stage(run: RunDir, spec: StudySpec, on_chunk) -> None:
     state, first = train_all(trainer, run.path, on_chunk=on_chunk,
                              snapshot=snapshot)
     if not (run.path / AGENTS / AGENT_TABLE).is_file():
-        kept, chunk, val_r = select.kept_policies(run.path, trainer.n_chunks, state)
+        kept, chunk, val_r = select.kept_policies(run.path, trainer.n_chunks, state,
+                                                  spec.snapshot)
         save_policies(run.path / AGENTS, kept, spec, trainer.table, trainer.config,
                       selection={"kept_chunk": chunk.tolist(),
                                  "validation_R": val_r.tolist()})

@@ -51,7 +51,9 @@ def answers() -> dict:
 
 
 def _flat(text: str) -> str:
-    return re.sub(r"\s+", " ", text)
+    """The help on one line: argparse wraps at spaces and after hyphens
+    (textwrap's break_on_hyphens), so a word broken after its hyphen is joined."""
+    return re.sub(r"\s+", " ", re.sub(r"(?<=\w)-\s+(?=\w)", "-", text))
 
 
 @pytest.mark.parametrize("argv", [" ".join(a) for a in ARGVS])

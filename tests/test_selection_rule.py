@@ -89,6 +89,21 @@ def test_kept_snapshot_on_a_hand_written_table(tmp_path):
                                   KEPT_BY_HAND)
 
 
+def test_the_last_rule_keeps_the_final_chunk_whatever_it_scored(tmp_path):
+    """StudySpec.snapshot "last" (the real-air preset's): every agent keeps the
+    final chunk's policy and reports that chunk's validation R."""
+    n_chunks, n_agents = VALIDATION_R.shape
+    validator = _TableValidator(VALIDATION_R)
+    for k in range(n_chunks):
+        selection.save_snapshot(tmp_path, k, _policy(k, n_agents), validator)
+    policy, kept, val = selection.kept_policies(tmp_path, n_chunks,
+                                                _policy(0, n_agents), "last")
+    assert kept.tolist() == [n_chunks - 1] * n_agents
+    np.testing.assert_array_equal(val, np.asarray(VALIDATION_R)[-1])
+    w = np.asarray(policy.actor["params"]["w"])[:, 0, 0]
+    np.testing.assert_array_equal(w, 10.0 * (n_chunks - 1) + np.arange(n_agents))
+
+
 def _row(agent: int, validation_r: float, stage: str = "S0") -> dict:
     return {"stage": stage, "agent": agent, "validation_R": validation_r}
 

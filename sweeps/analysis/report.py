@@ -258,6 +258,19 @@ def _s4_fraction(summary: dict, optimum: np.ndarray) -> dict[str, float]:
     return {k: float(np.mean(v)) for k, v in by.items()}
 
 
+def _air(spec: StudySpec) -> str:
+    """The training air in a sentence ('' for the paper's air)."""
+    if spec.air == "paper":
+        return ""
+    what = ("real air (glider_jax.real_air: 40 % the paper's air, else Allen, "
+            "Gaussian or Gedeon thermals with wind, von Karman turbulence and cue "
+            "noise, harder as training goes on; the critics also see the drawn air; "
+            "docs/study.md, Training in real air)" if spec.air == "real" else
+            "varied air (glider_jax.varied_air, drawn anew each episode)")
+    return (f"Trained in {what}, the critics updated every {spec.update_every} s; "
+            "validation and evaluation fly the paper's air. ")
+
+
 def _protocol(saved: dict) -> str:
     """One paragraph: how the agents were trained and chosen (``saved``: the
     manifest's spec; fields it lacks read as the runs that lacked them used)."""
@@ -283,20 +296,27 @@ def _protocol(saved: dict) -> str:
     along = (f" along the pair +-{EVAL_MARGIN_DEG:g} deg about +x ({margin})"
              if spread == 0.0 else f" along {spec.validation_headings} headings "
              f"spread evenly over the drawn range, each {margin}")
-    return (f"{critic}. {memory}. {spec.total_steps} steps per agent; training "
-            f"episodes start {heading}; each agent keeps its chunk snapshot with the "
-            f"highest R on validation flights from its training start{along}, "
+    kept = ("its last chunk's snapshot (its validation R is recorded, not used to "
+            f"choose: flights from its training start{along})"
+            if spec.snapshot == "last" else "its chunk snapshot with the highest R "
+            f"on validation flights from its training start{along}")
+    return (f"{_air(spec)}{critic}. {memory}. {spec.total_steps} steps per agent; "
+            f"training episodes start {heading}; each agent keeps {kept}, "
             f"and S0 keeps the one of its {spec.s0_seeds} seeds with the highest "
             "validation R (sweeps/stages/select.py). Evaluation flights start along "
             "+x from the eight starts.")
 
 
 def _preview(spec: dict) -> list[str]:
-    """A warning line for the presets smaller than the paper's."""
-    if spec["preset"] == "paper":
-        return []
+    """A warning line for the presets smaller than the paper's (none for a
+    preset of the paper's scale: its agents, starts and steps)."""
     n = spec["s0_seeds"] + len(spec["s4_combos"]) * len(
         spec["s4_train_starts"]) * spec["s4_seeds"]
+    paper = PRESETS["paper"]
+    if spec["preset"] == "paper" or (
+            n == len(paper.agents()) and spec["total_steps"] == paper.total_steps
+            and len(spec["eval_starts"]) == len(paper.eval_starts)):
+        return []
     return [f"**A preview, not the study:** {n} agents ({spec['s0_seeds']} all-cue, "
             f"{len(spec['s4_combos'])} retrained cue sets from "
             f"{len(spec['s4_train_starts'])} training start(s)) of the paper "

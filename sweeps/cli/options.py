@@ -121,6 +121,11 @@ def spec_overrides(parser: argparse.ArgumentParser,
              "altitude; the actor still sees only its own cues) or 'symmetric' "
              f"(the actor's cues, as in the paper) (default: {default_of('critic')})")
     parser.add_argument(
+        "--snapshot", default=None, choices=spec.SNAPSHOTS,
+        help="the snapshot each agent keeps: 'best' (highest validation R in the "
+             "paper's air) or 'last' (the final chunk's) (default: "
+             f"{default_of('snapshot')})")
+    parser.add_argument(
         "--memory-frames", type=frames, default=None, metavar="N",
         help="past observations (1 s apart) each actor sees beside the present "
              "one, its own cues only (frame stacking; 0 = the paper's memoryless "
@@ -149,10 +154,16 @@ def train_options(parser: argparse.ArgumentParser) -> None:
                              "paper's 2 s update interval and about halves the "
                              f"update cost (default: {paper_preset('update_every')})")
     parser.add_argument("--air", default=None, choices=spec.AIRS,
-                        help="training air: 'paper' (the Gaussian, eq. 5) or "
+                        help="training air: 'paper' (the Gaussian, eq. 5), "
                              "'varied' (drawn anew each episode: 1-3 Gaussian or "
                              "Gedeon thermals, wind with drift, Dryden gusts, cue "
-                             "noise; glider_jax.varied_air); validation flies the "
+                             "noise; glider_jax.varied_air) or 'real' (a mixture "
+                             "keeping 40 %% the paper's air: Allen, Gaussian and "
+                             "Gedeon thermals, wind, von Karman turbulence, cue "
+                             "noise, harder as training goes on; the critic sees "
+                             "the drawn air; glider_jax.real_air; with the "
+                             "real-air preset's update interval and snapshot "
+                             "unless given); validation flies the "
                              f"paper's air (default: {paper.air})")
     log, chunk = spec.SHAC_LOG_INTERVAL, spec.SHAC_CHUNK_STEPS
     parser.add_argument("--learner", default=None, choices=spec.LEARNERS,
@@ -225,6 +236,11 @@ def robust_options(parser: argparse.ArgumentParser) -> None:
                              "optimising again (default: none, optimise); a folder"
                              " with conditions/ or with optimum.csv (a committed "
                              "run)")
+    parser.add_argument("--beside", type=Path, default=None, metavar="DIR",
+                        help="an earlier robust folder of other agents in the same "
+                             "conditions and seed (e.g. docs/robust-run): the report "
+                             "puts these agents beside those, R / B2 and ranks "
+                             "(default: none)")
     parser.add_argument("--own-optimum", default=None, metavar="NAMES",
                         help="conditions, joined by ',', whose B2 is optimised "
                              "here even with --optimum-from (their air changed "

@@ -44,6 +44,8 @@ def _spec(args: argparse.Namespace) -> StudySpec:
         spec = dataclasses.replace(spec, critic=args.critic)
     if args.memory_frames is not None:
         spec = dataclasses.replace(spec, memory_frames=args.memory_frames)
+    if args.snapshot is not None:
+        spec = dataclasses.replace(spec, snapshot=args.snapshot)
     return spec
 
 

@@ -29,7 +29,7 @@ COMMAND = "train"
 #: The options that define a new run (a resumed run keeps its own).
 SPEC_OPTIONS = ("cues", "seeds", "steps", "train_start", "critic",
                 "train_heading_spread_deg", "air", "update_every", "memory_frames",
-                "learner")
+                "learner", "snapshot")
 
 
 def parse_cue_set(text: str) -> tuple[str, ...]:
@@ -60,10 +60,11 @@ def parse_train_start(text: str) -> tuple[float, float]:
     return (x, y)
 
 
-def _learner_base(learner: str) -> StudySpec:
-    """The paper preset, with SHAC's budget, chunk and metrics interval (whole
-    windows, sweeps.stages.train) for learner 'shac'."""
-    base = preset("paper")
+def _learner_base(learner: str, air: str | None) -> StudySpec:
+    """The paper preset (the real-air preset in real air), with SHAC's budget,
+    chunk and metrics interval (whole windows, sweeps.stages.train) for learner
+    'shac'."""
+    base = preset("real-air" if air == "real" else "paper")
     if learner != "shac":
         return base
     return dataclasses.replace(base, total_steps=SHAC_STEPS,
@@ -87,7 +88,7 @@ def _steps(args: argparse.Namespace, base: StudySpec) -> tuple[int, int]:
 def train_spec(args: argparse.Namespace) -> StudySpec:
     """The paper preset's S4 settings with the one cue set, start and seeds."""
     learner = args.learner or preset("paper").learner
-    base = _learner_base(learner)
+    base = _learner_base(learner, args.air)
     steps, chunk = _steps(args, base)
     start = (S0_TRAIN_START if args.train_start is None
              else parse_train_start(args.train_start))
@@ -103,7 +104,8 @@ def train_spec(args: argparse.Namespace) -> StudySpec:
             air=args.air or base.air,
             update_every=args.update_every or base.update_every,
             memory_frames=(base.memory_frames if args.memory_frames is None
-                           else args.memory_frames), learner=learner)
+                           else args.memory_frames), learner=learner,
+            snapshot=args.snapshot or base.snapshot)
         agents.validate_config(learner_config(spec))  # before anything is written
     except ValueError as err:
         raise UsageError(str(err)) from err

@@ -168,16 +168,20 @@ def save_snapshot(run_path: Path, chunk: int, state, validator: Validator
     return returns
 
 
-def kept_policies(run_path: Path, n_chunks: int, like):
+def kept_policies(run_path: Path, n_chunks: int, like, rule: str = "best"):
     """(policy batch, kept chunk (n,), its validation R (n,)) over all snapshots.
 
     ``like``: a policy batch with the snapshots' structure (e.g. the final one).
-    Ties keep the later chunk.
+    ``rule`` (StudySpec.snapshot): "best" keeps the highest validation R, ties
+    the later chunk; "last" keeps the final chunk.
     """
     treedef = jax.tree.structure(agents.policy_of(like))
     files = [np.load(_file(run_path, k)) for k in range(n_chunks)]
     returns = np.stack([f["validation_R"] for f in files])  # (chunks, agents)
-    kept = n_chunks - 1 - np.argmax(returns[::-1], axis=0)
+    if rule == "last":
+        kept = np.full(returns.shape[1], n_chunks - 1)
+    else:
+        kept = n_chunks - 1 - np.argmax(returns[::-1], axis=0)
     agents_ix = np.arange(returns.shape[1])
     leaves = []
     for j in range(treedef.num_leaves):

@@ -15,6 +15,7 @@ import numpy as np
 
 import agents
 from glider_jax import SoaringEnv
+from glider_jax.real_air import AIR_EXTRAS, RealAirDistribution, RealAirEnv
 from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
 from glider_jax.smooth_breaks import SmoothBreaks
 from glider_jax.varied_air import VariedAirEnv
@@ -70,11 +71,41 @@ def learner_config(spec: StudySpec) -> agents.TD3Config | agents.SHACConfig:
     return shac_config(spec) if spec.learner == "shac" else td3_config(spec)
 
 
+#: The difficulty of real air reaches 1 after this fraction of the training
+#: steps (20k of 35k: measured against no ramp in docs/robust-run/real-air.md).
+REAL_AIR_RAMP_FRACTION = 4 / 7
+#: Gust modes of real air in training (S5 flies 64): the modes are most of the
+#: env step's cost, 8 cost 1.7x one (docs/robust-run/real-air.md, Cost).
+REAL_AIR_MODES = 8
+
+
+def real_air_distribution(spec: StudySpec) -> RealAirDistribution:
+    """glider_jax.real_air's mixture as the study trains in it: the defaults of
+    RealAirDistribution (40 % the paper's air; Allen, Gaussian and Gedeon thermals,
+    wind, turbulence, cue noise) with REAL_AIR_MODES gust modes and the
+    difficulty ramped over REAL_AIR_RAMP_FRACTION of spec.total_steps."""
+    ramp = round(REAL_AIR_RAMP_FRACTION * spec.total_steps)
+    return RealAirDistribution(turbulence_modes=REAL_AIR_MODES, ramp_steps=ramp)
+
+
+def real_air_env(spec: StudySpec) -> RealAirEnv:
+    """RealAirEnv around SoaringEnv with the spec's actor memory (the memory sees
+    the drawn air), the critic seeing the drawn air too (every AIR_EXTRAS name;
+    only a privileged critic reads it), the paper's observation bounds."""
+    return RealAirEnv(with_memory(SoaringEnv(), spec), real_air_distribution(spec),
+                      critic_air=tuple(AIR_EXTRAS), obs_bounds="paper")
+
+
 def training_env(spec: StudySpec):
-    """SoaringEnv, or in varied air VariedAirEnv (a new draw each episode), with
-    the spec's actor memory (spec.with_memory); for SHAC with the smooth break
-    margins its loss weights rewards by (glider_jax.smooth_breaks)."""
-    env = with_memory(VariedAirEnv() if spec.air == "varied" else SoaringEnv(), spec)
+    """SoaringEnv, or in varied air VariedAirEnv (a new draw each episode), or
+    in real air real_air_env, with the spec's actor memory (spec.with_memory);
+    for SHAC with the smooth break margins its loss weights rewards by
+    (glider_jax.smooth_breaks)."""
+    if spec.air == "real":
+        env = real_air_env(spec)
+    else:
+        env = with_memory(VariedAirEnv() if spec.air == "varied" else SoaringEnv(),
+                          spec)
     return SmoothBreaks(env) if spec.learner == "shac" else env
 
 

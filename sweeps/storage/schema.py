@@ -1,7 +1,7 @@
 """The run folder's one owner: every file name a run writes, the typed records in
 them, the schema version, and the one migration path for older folders.
 
-A run folder (schema 2; paths relative to it):
+A run folder (schema 3; paths relative to it):
 
 ====================================  ==============================================
 ``manifest.json``                     Manifest: command, spec, provenance, stages
@@ -14,6 +14,8 @@ A run folder (schema 2; paths relative to it):
 ``optimum/optimum.csv``, ``..npz``    B2 per start (sweeps.stages.optimum)
 ``summary.json``                      B1's or S5's summary (analysis)
 ``robust.csv``, ``conditions/``       S5's rows and per-condition files
+``beside.json``                       S5: the summary of the folder it is put
+                                      beside (robust --beside)
 ``selection/``, ``checkpoints/``,     training's snapshots, resumable state and
 ``train_metrics/``                    metrics (stages.select, storage.checkpoints)
 ``figures/``, ``report.md``           analysis; ``notes.md`` is hand-written and
@@ -26,7 +28,8 @@ docs/full-run and docs/robust-run among them): its study spec may lack fields th
 were added later, its agents.json's learner config leaves out fields that held
 their first value, and its manifest records neither the tree's state nor the
 commit of each stage. ``migrate_*`` fill what it lacks with the values those runs
-ran with; nothing else reads an old folder.
+ran with; nothing else reads an old folder. Schema 2 lacks StudySpec.snapshot
+(its runs kept the best snapshot).
 """
 
 from __future__ import annotations
@@ -41,7 +44,9 @@ import numpy as np
 
 from sweeps.storage.results import to_json, write_npz
 
-SCHEMA_VERSION = 2
+#: 1: the first runs (no number written); 2: whole specs and configs, typed
+#: records; 3: StudySpec.snapshot.
+SCHEMA_VERSION = 3
 
 MANIFEST = "manifest.json"
 AGENTS = "agents"
@@ -63,6 +68,9 @@ ROBUST_FIGURE = "robust.png"
 FIGURES = "figures"
 REPORT = "report.md"
 NOTES = "notes.md"
+#: A robust folder's copy of the folder it is put beside (glider-sweep robust
+#: --beside): {"folder", "agents", "summary"}.
+BESIDE = "beside.json"
 #: The lock a command holds on the folder it writes (sweeps.storage.lock).
 RUN_LOCK = ".lock"
 
@@ -71,7 +79,9 @@ RUN_LOCK = ".lock"
 SPEC_ADDED_LATER: dict[str, Any] = {
     "eval_starts": list(range(8)), "critic": "symmetric", "air": "paper",
     "update_every": 1, "buffer_size": 100_000, "group": "S4", "memory_frames": 0,
-    "validation_headings": 8, "learner": "td3"}
+    "validation_headings": 8, "learner": "td3", "snapshot": "best"}
+#: Study-spec fields added since schema 2 -> the value schema-2 runs ran with.
+SPEC_ADDED_SINCE_2: dict[str, Any] = {"snapshot": "best"}
 #: TD3Config fields a schema-1 agents.json leaves out while they held these
 #: values (agents.TD3Config.to_dict then skipped them).
 CONFIG_ADDED_LATER: dict[str, Any] = {"critic": "symmetric",
@@ -94,9 +104,9 @@ def schema_of(record: dict) -> int:
 def migrate_spec(spec: dict, version: int) -> dict:
     """A study spec as read from a folder of schema ``version``, with the fields
     its runs predate filled with the values they ran with."""
-    if version >= 2:
-        return dict(spec)
-    return {**{k: v for k, v in SPEC_ADDED_LATER.items() if k not in spec}, **spec}
+    added = {} if version >= 3 else (
+        SPEC_ADDED_SINCE_2 if version == 2 else SPEC_ADDED_LATER)
+    return {**{k: v for k, v in added.items() if k not in spec}, **spec}
 
 
 def migrate_config(config: dict, version: int) -> dict:
