@@ -5,6 +5,7 @@ keeps the rank it has in the paper's air."""
 
 from __future__ import annotations
 
+import json
 from collections import defaultdict
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from sweeps.analysis.provenance import provenance_lines
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.results import read_csv, write_json
 from sweeps.storage.schema import (
+    BESIDE,
     NOTES,
     OPTIMUM_CSV,
     REPORT,
@@ -115,6 +117,60 @@ def report_section(summary: dict, conditions, descriptions: dict[str, str]
     return lines
 
 
+def agent_fractions(rows: list[dict], optimum: dict[str, np.ndarray], conditions
+                    ) -> dict[str, dict[str, np.ndarray]]:
+    """{cue set: {condition: each agent's mean R over the starts / the optimum's
+    mean over the same starts}} (the agents in robust.csv order; no B3)."""
+    per_agent: dict[tuple, list[float]] = defaultdict(list)
+    for r in rows:
+        if r["agent_group"] != "B3":
+            per_agent[(r["agent_cues"], r["stage"], r["agent"])].append(r["R"])
+    out: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    for (pilot, cond, _), rs in per_agent.items():
+        if cond in conditions:
+            out[pilot][cond].append(float(np.mean(rs)) / float(np.mean(optimum[cond])))
+    return {p: {c: np.asarray(v) for c, v in cs.items()} for p, cs in out.items()}
+
+
+def beside_section(summary: dict, fractions: dict, other: dict, other_name: str,
+                   conditions) -> list[str]:
+    """The markdown that puts these agents beside another robust folder's in the
+    same conditions (``other``: its summary.json): R / optimum here and there,
+    the rank of each cue set here and there, and the median agent here."""
+    pilots = sorted((p for p in summary if p != CLASSICAL and p in other),
+                    key=lambda p: -summary[p][conditions[0]]["R"])
+    here, there = ranks(summary, conditions), ranks(other, conditions)
+    head = "| cue set | " + " | ".join(conditions) + " |"
+    rule = "|---|" + "---:|" * len(conditions)
+    lines = [f"## Beside {other_name}'s agents", "",
+             f"R / optimum of each cue set's agents here, then of {other_name}'s "
+             "agents in the same air (the same conditions and seed, so the same "
+             "draws and B2):", "", head, rule]
+    for p in pilots:
+        lines.append(f"| {p} | " + " | ".join(
+            f"{summary[p][c]['fraction']:.2f} / {other[p][c]['fraction']:.2f}"
+            if c in summary[p] and c in other[p] else "-" for c in conditions) + " |")
+    lines += ["", "Rank by mean R among the cue sets here / there (1 = best):", "",
+              head, rule]
+    for p in pilots:
+        lines.append(f"| {p} | " + " | ".join(
+            f"{here[c].get(p, '-')} / {there[c].get(p, '-')}" for c in conditions)
+            + " |")
+    lines += ["", "The median agent here (R / optimum of the agent in the middle "
+              "of its cue set's agents; minimum in brackets):", "", head, rule]
+    for p in pilots:
+        lines.append(f"| {p} | " + " | ".join(
+            f"{np.median(fractions[p][c]):.2f} ({np.min(fractions[p][c]):.2f})"
+            if c in fractions.get(p, {}) else "-" for c in conditions) + " |")
+    keep = {p: [c for c in conditions[1:] if here[c].get(p) == here[conditions[0]][p]]
+            for p in pilots}
+    lines += ["", "Where each cue set keeps its rank of the paper's air, here:", ""]
+    lines += [f"- {p} (rank {here[conditions[0]][p]}): "
+              + (", ".join(keep[p]) if keep[p] else "nowhere else") + "."
+              for p in pilots]
+    return lines + [""]
+
+
 def figure(summary: dict, conditions, path: Path) -> None:
     """A heat map: R / optimum per pilot (rows) and condition (columns)."""
     import matplotlib
@@ -172,6 +228,10 @@ def write_summary_and_report(run_path: Path, manifest: Manifest, rows: list[dict
             f"B2 with {spec['restarts']} restarts per start"
             f"{_optimum_source(spec)}.", "",
             *report_section(summary, names, what)]
+    if (run_path / BESIDE).is_file():  # copied from --beside's folder
+        other = json.loads((run_path / BESIDE).read_text())
+        text += beside_section(summary, agent_fractions(rows, optimum, names),
+                               other["summary"], other["agents"], names)
     notes = run_path / NOTES  # written by hand, kept through re-renders
     if notes.is_file():
         text += ["", "## Notes", "", notes.read_text().strip(), ""]

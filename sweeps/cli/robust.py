@@ -20,9 +20,11 @@ from sweeps.storage.policies import load_policies, read_agents
 from sweeps.storage.results import read_csv, write_csv, write_json
 from sweeps.storage.rundir import RunDir
 from sweeps.storage.schema import (
+    BESIDE,
     CONDITIONS,
     OPTIMUM_CSV,
     ROBUST_CSV,
+    SUMMARY,
     agents_folder,
     robust_built_on,
 )
@@ -68,8 +70,12 @@ def cmd_robust(args: argparse.Namespace) -> None:
         if spec["optimum_from"] is not None:
             _check_optimum_from(Path(spec["optimum_from"]),
                                 [n for n in spec["conditions"] if n not in own])
+        beside = None if args.beside is None else _beside(args.beside,
+                                                          spec["conditions"])
         run = RunDir.create(args.out, COMMAND, spec)
         run.manifest.built_on = robust_built_on(spec)
+        if beside is not None and is_main():
+            write_json(run.path / BESIDE, beside)
     record_devices(run)
     if is_main():
         print(f"folder: {run.path}", file=sys.stderr)
@@ -112,7 +118,8 @@ def _condition(run: RunDir, condition, policy, env, table, spec: dict) -> None:
                {"optimum_R": opt.tolist(), "what": condition.what})
 
 
-def _check_optimum_from(folder: Path, names) -> None:
+def _check_optimum_from(folder: Path, names, option: str = "--optimum-from"
+                        ) -> None:
     """An earlier robust folder of seed 0 asked for every condition (each one's
     B2 is read when that condition flies: the folder may still be running)."""
     spec = RunDir.spec_of(folder) or {}
@@ -121,9 +128,21 @@ def _check_optimum_from(folder: Path, names) -> None:
         why = ("it is not a robust folder" if spec.get("preset") != COMMAND else
                f"it has no condition {missing[0]!r}" if missing else
                f"seed {spec.get('seed')!r}")
-        raise UsageError(f"--optimum-from {folder}: {why}"
+        raise UsageError(f"{option} {folder}: {why}"
                          + "; allowed: a robust folder of seed 0 with every "
                            "condition asked for")
+
+
+def _beside(folder: Path, names) -> dict:
+    """What the report needs of the robust folder given as --beside (its summary
+    and its agents' run), checked as --optimum-from is: seed 0, every condition,
+    finished."""
+    _check_optimum_from(folder, names, "--beside")
+    if not (folder / SUMMARY).is_file():
+        raise UsageError(f"--beside {folder}: it has no {SUMMARY} yet; allowed: a "
+                         "finished robust folder")
+    return {"folder": str(folder), "agents": RunDir.spec_of(folder)["run"],
+            "summary": json.loads((folder / SUMMARY).read_text())}
 
 
 def _optimum_from(folder: Path, name: str) -> np.ndarray:
