@@ -51,16 +51,24 @@ def test_committed_agents_load_with_their_learner_config():
 
 
 def test_a_schema_2_spec_must_be_whole():
-    """Only schema 1 is filled in: a field missing from a schema-2 spec is an
-    error naming it, not a silent default."""
+    """Only the fields added since a folder's schema are filled in: a field missing
+    from a schema-2 spec is an error naming it, not a silent default, except
+    StudySpec.snapshot (schema 3), which schema-2 runs ran as "best"; a schema-3
+    spec must have every field."""
     d = PRESETS["tiny"].to_dict()
     del d["critic"]
     assert "critic" not in schema.migrate_spec(d, version=2)
     with pytest.raises(ValueError, match="'critic' is missing"):
         StudySpec.from_dict(schema.migrate_spec(d, version=2))
     assert StudySpec.from_dict(schema.migrate_spec(d, version=1)).critic == "symmetric"
-    assert set(schema.SPEC_ADDED_LATER) <= {f.name for f in
-                                           dataclasses.fields(StudySpec)}
+    fields = {f.name for f in dataclasses.fields(StudySpec)}
+    assert set(schema.SPEC_ADDED_LATER) <= fields
+    assert set(schema.SPEC_ADDED_SINCE_2) <= set(schema.SPEC_ADDED_LATER)
+    d = {**PRESETS["real-air"].to_dict()}
+    del d["snapshot"]
+    assert StudySpec.from_dict(schema.migrate_spec(d, version=2)).snapshot == "best"
+    with pytest.raises(ValueError, match="'snapshot' is missing"):
+        StudySpec.from_dict(schema.migrate_spec(d, version=3))
 
 
 def test_manifest_round_trip_keeps_every_field():
@@ -131,7 +139,14 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     figures.training_curves(copies["paper-run"], paper_figures)
     combinatorial_figures.make_all(copies["full-run"])
     combinatorial_report.write_report(copies["full-run"])
-    robust_analysis.redraw(copies["robust-run"], {c.name: c.what for c in CONDITIONS})
+    what = {c.name: c.what for c in CONDITIONS}
+    robust_analysis.redraw(copies["robust-run"], what)
+    # the real-air run (schema 3): its study report, and its S5 beside paper-run's
+    copies["real-air-run"] = tmp_path / "real-air-run"
+    shutil.copytree(ROOT / "docs/real-air-run", copies["real-air-run"])
+    report.write_report(copies["real-air-run"])
+    copies["real-air-run/robust"] = copies["real-air-run"] / "robust"
+    robust_analysis.redraw(copies["real-air-run/robust"], what)
     for name, folder in copies.items():
         diff = _differing_lines(ROOT / "docs" / name / "report.md",
                                 folder / "report.md")
@@ -139,6 +154,7 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     paper = ("fig08_missing_cue", "fig10_single_cue", "fig12_tau_pairs",
              "fig13_aw_pairs", "fig16_retrained", "training_curves")
     same = ["full-run/summary.json", "robust-run/summary.json", "robust-run/robust.png",
+            "real-air-run/robust/summary.json", "real-air-run/robust/robust.png",
             *(f"full-run/figures/{f.name}" for f in
               (ROOT / "docs/full-run/figures").glob("*.png")),
             *(f"paper-run/figures/{name}.png" for name in paper)]
