@@ -220,7 +220,7 @@ class StudySpec:
     #: The snapshot each agent keeps (SNAPSHOTS): "best", the one with the
     #: highest validation R in the paper's air (sweeps.stages.select), or "last",
     #: the final chunk's (real air: validation in the paper's air would prefer
-    #: snapshots from before the air got hard; docs/real-air-run/notes.md).
+    #: snapshots from before the air got hard; docs/robust-run/real-air.md, Q1).
     snapshot: str = "best"
 
     def __post_init__(self):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from test_td3_helpers import CountEnv, CountParams
 
 from agents import acting
@@ -60,6 +61,7 @@ def _python_loop_return(env, params, act, state, steps) -> tuple[float, int]:
     return total, steps
 
 
+@pytest.mark.slow  # default suite under 10 min on 2 cores
 def test_classical_pilot_flight_equals_a_python_loop():
     """fly_pilot (acting.unroll) against a loop of pilot.act + step_env."""
     env = SoaringEnv()

@@ -60,6 +60,7 @@ def test_surrogate_hard_return_is_step_env_return(start_x, min_altitude):
                                np.asarray(exact[1].reward.sum(axis=1)), atol=1e-3)
 
 
+@pytest.mark.slow  # default suite under 10 min on 2 cores
 def test_gradient_matches_central_differences(x64):
     """d(soft R)/dz by reverse mode vs central differences, float64, 3 steps."""
     params = make_env_params(start_x=-30.0, start_y=-30.0, episode_steps=3,

@@ -113,6 +113,7 @@ def _differing_lines(a: Path, b: Path) -> list[str]:
     return [x for x in lb if x not in la] + [x for x in la if x not in lb]
 
 
+@pytest.mark.slow  # default suite under 10 min on 2 cores
 def test_committed_reports_redraw_from_their_folders(tmp_path):
     """From what each committed folder ships, its report, summary and figures
     redraw as committed (the paper run's flight figures need trajectories.npz,

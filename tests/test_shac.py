@@ -190,6 +190,7 @@ def test_a_chunk_compiles_once(trained):
     assert trained["run"]._cache_size() == 1
 
 
+@pytest.mark.slow  # default suite under 10 min on 2 cores
 def test_saved_policy_flies_through_evaluate_and_resumes(trained, tmp_path):
     """The batch after chunk 1, saved and restored: the same state; its policy
     flies through agents.evaluate as the live one does, as TD3's Policy type;
@@ -277,7 +278,7 @@ def test_train_command_records_the_learner():
     def args(**kw):
         base = dict(cues="tau,V_w", seeds=2, steps=None, train_start=None,
                     critic=None, air=None, update_every=None, memory_frames=None,
-                    train_heading_spread_deg=None, learner=None)
+                    train_heading_spread_deg=None, learner=None, snapshot=None)
         return argparse.Namespace(**{**base, **kw})
 
     spec = train_spec(args(learner="shac"))

@@ -26,6 +26,7 @@ def _draws(n: int = 256):
     return jax.vmap(lambda k: draw_air(DIST, k))(keys)
 
 
+@pytest.mark.slow  # default suite under 10 min on 2 cores
 def test_draws_stay_in_their_ranges_and_repeat_from_a_key():
     air, noise = _draws()
     w0 = np.asarray(air.gaussian.w0)
@@ -57,6 +58,7 @@ def test_widest_air_bounds_every_draw():
     assert float(grad_top) >= float(jnp.max(grad_max))
 
 
+@pytest.mark.slow  # default suite under 10 min on 2 cores
 def test_one_air_per_episode_and_a_new_one_after_the_reset():
     env = VariedAirEnv()
     params = make_env_params(episode_steps=5)
