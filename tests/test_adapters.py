@@ -9,6 +9,7 @@ import gymnax
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from glider_jax import SoaringEnv, make_env_params
 from glider_jax.gym import ENV_ID, GliderSoaringEnv, GliderSoaringVectorEnv
@@ -68,6 +69,7 @@ def test_vector_env_auto_resets_in_the_same_step():
     assert reward.shape == (4,)
 
 
+@pytest.mark.slow  # default suite under 10 min on 2 cores
 def test_gymnax_wrapper_vmapped_jitted_equals_own_step():
     """gymnax's LogWrapper around GymnaxSoaringEnv, vmapped over 3 gliders and
     jitted, steps as SoaringEnv.step does (auto-reset included)."""

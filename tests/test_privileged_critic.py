@@ -29,6 +29,10 @@ from glider_jax import (
 from glider_jax.cues import scale_cues
 from glider_jax.env import cue_mask_from_names
 
+#: Slow (the default suite under 10 min on 2 cores): the study's tiny run trains
+#: with the privileged critic in the default suite (tests/test_sweeps.py).
+pytestmark = pytest.mark.slow
+
 PENV = PrivilegedPendulumEnv()
 PPARAMS = PENV.default_params
 PRIV = tiny_config(critic="privileged")

@@ -41,7 +41,10 @@ def _direction(tree, key):
                               for k, x in zip(keys, leaves, strict=True)])
 
 
-@pytest.mark.parametrize("noise", [0.0, pytest.param(0.3, marks=pytest.mark.slow)])
+# both slow (the default suite under 10 min on 2 cores); the env's own gradient
+# check (tests/test_env_vmap_grad.py) stays in the default suite
+@pytest.mark.slow
+@pytest.mark.parametrize("noise", [0.0, 0.3])
 def test_window_gradient_matches_central_differences(x64, noise):
     """d loss / d actor params along a random direction, by jax.grad through the
     window (env dynamics, smooth survival, critic bootstrap) and by central

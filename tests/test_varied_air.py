@@ -50,6 +50,7 @@ def test_draws_stay_in_their_ranges_and_repeat_from_a_key():
     assert np.array_equal(np.asarray(again.gaussian.w0), w0[3])
 
 
+@pytest.mark.slow  # default suite under 10 min on 2 cores
 def test_widest_air_bounds_every_draw():
     air, _ = _draws()
     w_max, grad_max = jax.vmap(lambda a: a.updraft_bounds())(air)
