@@ -102,4 +102,6 @@ def test_the_committed_real_air_run_loads_and_flies_as_it_reports():
     params = flight_params(table[i:i + 1], start=(-50.0, -50.0))
     R = agents.evaluate(one, agent_env(root), params, jax.random.PRNGKey(0),
                         episodes=1)
-    assert float(np.asarray(R).ravel()[0]) == pytest.approx(float(row["R"]), abs=1.0)
+    # 1 %: results.csv was flown on another machine (float32, other CPU kernels);
+    # a policy read wrong (scaling, memory, another agent) is off by far more
+    assert float(np.asarray(R).ravel()[0]) == pytest.approx(float(row["R"]), rel=0.01)
