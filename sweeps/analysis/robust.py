@@ -32,11 +32,9 @@ CLASSICAL = "classical (B3)"
 COLLAPSE = 0.5
 
 
-def table(rows: list[dict], optimum: dict[str, np.ndarray], conditions
-          ) -> dict[str, dict[str, dict]]:
-    """{pilot: {condition: {"R", "low", "high", "fraction"}}}: mean over the
-    pilot's agents of each agent's mean R over the starts, its 95 % interval,
-    and that mean over the optimum's mean over the same starts."""
+def agent_means(rows: list[dict]) -> dict[str, dict[str, list[float]]]:
+    """{pilot: {condition: each agent's mean R over the starts}} (J/kg, agents in
+    the rows' order); the classical pilot's rows as CLASSICAL."""
     per_agent: dict[tuple, list[float]] = defaultdict(list)
     for r in rows:
         pilot = CLASSICAL if r["agent_group"] == "B3" else r["agent_cues"]
@@ -44,8 +42,16 @@ def table(rows: list[dict], optimum: dict[str, np.ndarray], conditions
     by: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     for (pilot, cond, _), rs in per_agent.items():
         by[pilot][cond].append(float(np.mean(rs)))
+    return by
+
+
+def table(rows: list[dict], optimum: dict[str, np.ndarray], conditions
+          ) -> dict[str, dict[str, dict]]:
+    """{pilot: {condition: {"R", "low", "high", "fraction"}}}: mean over the
+    pilot's agents of each agent's mean R over the starts, its 95 % interval,
+    and that mean over the optimum's mean over the same starts."""
     out: dict[str, dict[str, dict]] = {}
-    for pilot, conds in by.items():
+    for pilot, conds in agent_means(rows).items():
         out[pilot] = {}
         for cond in (c for c in conditions if c in conds):
             mean, low, high = mean_interval(
@@ -120,16 +126,10 @@ def report_section(summary: dict, conditions, descriptions: dict[str, str]
 def agent_fractions(rows: list[dict], optimum: dict[str, np.ndarray], conditions
                     ) -> dict[str, dict[str, np.ndarray]]:
     """{cue set: {condition: each agent's mean R over the starts / the optimum's
-    mean over the same starts}} (the agents in robust.csv order; no B3)."""
-    per_agent: dict[tuple, list[float]] = defaultdict(list)
-    for r in rows:
-        if r["agent_group"] != "B3":
-            per_agent[(r["agent_cues"], r["stage"], r["agent"])].append(r["R"])
-    out: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
-    for (pilot, cond, _), rs in per_agent.items():
-        if cond in conditions:
-            out[pilot][cond].append(float(np.mean(rs)) / float(np.mean(optimum[cond])))
-    return {p: {c: np.asarray(v) for c, v in cs.items()} for p, cs in out.items()}
+    mean over the same starts}} (agent_means over B2; no B3)."""
+    return {p: {c: np.asarray(v) / float(np.mean(optimum[c]))
+                for c, v in conds.items() if c in conditions}
+            for p, conds in agent_means(rows).items() if p != CLASSICAL}
 
 
 def beside_section(summary: dict, fractions: dict, other: dict, other_name: str,
@@ -140,28 +140,27 @@ def beside_section(summary: dict, fractions: dict, other: dict, other_name: str,
     pilots = sorted((p for p in summary if p != CLASSICAL and p in other),
                     key=lambda p: -summary[p][conditions[0]]["R"])
     here, there = ranks(summary, conditions), ranks(other, conditions)
-    head = "| cue set | " + " | ".join(conditions) + " |"
-    rule = "|---|" + "---:|" * len(conditions)
+
+    def grid(cell) -> list[str]:  # a table: a row per cue set, cell(p, c)
+        return ["| cue set | " + " | ".join(conditions) + " |",
+                "|---|" + "---:|" * len(conditions),
+                *(f"| {p} | " + " | ".join(cell(p, c) for c in conditions) + " |"
+                  for p in pilots)]
+
     lines = [f"## Beside {other_name}'s agents", "",
              f"R / optimum of each cue set's agents here, then of {other_name}'s "
              "agents in the same air (the same conditions and seed, so the same "
-             "draws and B2):", "", head, rule]
-    for p in pilots:
-        lines.append(f"| {p} | " + " | ".join(
-            f"{summary[p][c]['fraction']:.2f} / {other[p][c]['fraction']:.2f}"
-            if c in summary[p] and c in other[p] else "-" for c in conditions) + " |")
-    lines += ["", "Rank by mean R among the cue sets here / there (1 = best):", "",
-              head, rule]
-    for p in pilots:
-        lines.append(f"| {p} | " + " | ".join(
-            f"{here[c].get(p, '-')} / {there[c].get(p, '-')}" for c in conditions)
-            + " |")
-    lines += ["", "The median agent here (R / optimum of the agent in the middle "
-              "of its cue set's agents; minimum in brackets):", "", head, rule]
-    for p in pilots:
-        lines.append(f"| {p} | " + " | ".join(
-            f"{np.median(fractions[p][c]):.2f} ({np.min(fractions[p][c]):.2f})"
-            if c in fractions.get(p, {}) else "-" for c in conditions) + " |")
+             "draws and B2):", "",
+             *grid(lambda p, c: f"{summary[p][c]['fraction']:.2f} / "
+                   f"{other[p][c]['fraction']:.2f}"
+                   if c in summary[p] and c in other[p] else "-"),
+             "", "Rank by mean R among the cue sets here / there (1 = best):", "",
+             *grid(lambda p, c: f"{here[c].get(p, '-')} / {there[c].get(p, '-')}"),
+             "", "The median agent here (R / optimum of the agent in the middle "
+             "of its cue set's agents; minimum in brackets):", "",
+             *grid(lambda p, c: f"{np.median(fractions[p][c]):.2f} "
+                   f"({np.min(fractions[p][c]):.2f})"
+                   if c in fractions.get(p, {}) else "-")]
     keep = {p: [c for c in conditions[1:] if here[c].get(p) == here[conditions[0]][p]]
             for p in pilots}
     lines += ["", "Where each cue set keeps its rank of the paper's air, here:", ""]

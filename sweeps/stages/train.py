@@ -14,13 +14,12 @@ import jax.numpy as jnp
 import numpy as np
 
 import agents
-from glider_jax import SoaringEnv
 from glider_jax.real_air import AIR_EXTRAS, RealAirDistribution, RealAirEnv
 from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
 from glider_jax.smooth_breaks import SmoothBreaks
 from glider_jax.varied_air import VariedAirEnv
 from sweeps.distributed import AGENT_AXIS, agent_mesh, sync, to_host
-from sweeps.spec import AgentSpec, StudySpec, eval_params, with_memory
+from sweeps.spec import AgentSpec, StudySpec, eval_params, flight_env, with_memory
 from sweeps.storage import checkpoints
 from sweeps.storage.progress import Progress
 from sweeps.storage.schema import CHECKPOINTS
@@ -92,7 +91,7 @@ def real_air_env(spec: StudySpec) -> RealAirEnv:
     """RealAirEnv around SoaringEnv with the spec's actor memory (the memory sees
     the drawn air), the critic seeing the drawn air too (every AIR_EXTRAS name;
     only a privileged critic reads it), the paper's observation bounds."""
-    return RealAirEnv(with_memory(SoaringEnv(), spec), real_air_distribution(spec),
+    return RealAirEnv(flight_env(spec), real_air_distribution(spec),
                       critic_air=tuple(AIR_EXTRAS), obs_bounds="paper")
 
 
@@ -103,9 +102,10 @@ def training_env(spec: StudySpec):
     (glider_jax.smooth_breaks)."""
     if spec.air == "real":
         env = real_air_env(spec)
-    else:
-        env = with_memory(VariedAirEnv() if spec.air == "varied" else SoaringEnv(),
-                          spec)
+    elif spec.air == "varied":
+        env = with_memory(VariedAirEnv(), spec)
+    else:  # the paper's air: the env the policies fly in
+        env = flight_env(spec)
     return SmoothBreaks(env) if spec.learner == "shac" else env
 
 

@@ -74,14 +74,18 @@ BESIDE = "beside.json"
 #: The lock a command holds on the folder it writes (sweeps.storage.lock).
 RUN_LOCK = ".lock"
 
-#: Study-spec fields added after the first runs -> the value the schema-1 runs
+#: Study-spec fields by the schema that added them -> the value the older runs
 #: that lack them ran with (sweeps.spec.StudySpec has today's defaults).
+SPEC_ADDED_IN: dict[int, dict[str, Any]] = {
+    2: {"eval_starts": list(range(8)), "critic": "symmetric", "air": "paper",
+        "update_every": 1, "buffer_size": 100_000, "group": "S4",
+        "memory_frames": 0, "validation_headings": 8, "learner": "td3"},
+    3: {"snapshot": "best"},
+}
+#: What a schema-1 spec may lack, and a schema-2 spec.
 SPEC_ADDED_LATER: dict[str, Any] = {
-    "eval_starts": list(range(8)), "critic": "symmetric", "air": "paper",
-    "update_every": 1, "buffer_size": 100_000, "group": "S4", "memory_frames": 0,
-    "validation_headings": 8, "learner": "td3", "snapshot": "best"}
-#: Study-spec fields added since schema 2 -> the value schema-2 runs ran with.
-SPEC_ADDED_SINCE_2: dict[str, Any] = {"snapshot": "best"}
+    k: v for fields in SPEC_ADDED_IN.values() for k, v in fields.items()}
+SPEC_ADDED_SINCE_2: dict[str, Any] = SPEC_ADDED_IN[3]
 #: TD3Config fields a schema-1 agents.json leaves out while they held these
 #: values (agents.TD3Config.to_dict then skipped them).
 CONFIG_ADDED_LATER: dict[str, Any] = {"critic": "symmetric",
@@ -104,8 +108,8 @@ def schema_of(record: dict) -> int:
 def migrate_spec(spec: dict, version: int) -> dict:
     """A study spec as read from a folder of schema ``version``, with the fields
     its runs predate filled with the values they ran with."""
-    added = {} if version >= 3 else (
-        SPEC_ADDED_SINCE_2 if version == 2 else SPEC_ADDED_LATER)
+    added = {k: v for v_added, fields in SPEC_ADDED_IN.items() if v_added > version
+             for k, v in fields.items()}
     return {**{k: v for k, v in added.items() if k not in spec}, **spec}
 
 
