@@ -6,6 +6,9 @@ draws of the training air (per kind, with why flights end).
         --seeds 4 --steps 35000 [--p-paper 0.4 --ramp 20000 --critic-air ...]
     python sweeps/experiments/real_air_probe.py OUT --baseline docs/paper-run
 
+``--crash-cost`` trains with CrashCostRealAir: a terminated step also costs the
+energy the glider had left (agents/README.md, Real air: what each technique bought).
+
 Writes OUT/result.json: per chunk and seed the training metrics, the validation R
 in the paper's air (16 headings, the study's rule), the in-distribution R per kind
 and end reasons, and R per S5 condition (mean over the 8 starts) with R / B2.
@@ -29,6 +32,7 @@ import numpy as np
 import agents
 from agents.evaluate import batched_rollouts
 from glider_jax import SoaringEnv
+from glider_jax.env import specific_energy
 from glider_jax.memory import CueMemory
 from glider_jax.real_air import (
     RealAirDistribution,
@@ -79,6 +83,22 @@ class RecordedVaried(VariedAirEnv):
         return out[:5] + (info,)
 
 
+class CrashCostRealAir(RealAirEnv):
+    """RealAirEnv whose terminated step also costs the specific energy the glider
+    still had above the floor (g (h - h_min) + V_a^2 / 2, J/kg): a training-only
+    shaping under which ending a flight early never pays."""
+
+    def step_env(self, key, state, action, params=None):
+        out = super().step_env(key, state, action, params)
+        p = self.default_params if params is None else params
+        info = out[5]
+        h = jnp.maximum(info["altitude"], p.min_altitude)
+        lost = specific_energy(p, h, info["airspeed"]) - (
+            p.airframe.gravity * p.min_altitude)
+        reward = out[2] - jnp.where(out[3], lost, 0.0)
+        return out[:2] + (reward,) + out[3:]
+
+
 def memory_env(frames: int):
     return SoaringEnv() if frames == 0 else CueMemory(SoaringEnv(), frames=frames,
                                                       last_action=False)
@@ -101,7 +121,8 @@ def make_envs(a):
         p_turbulence=a.p_turb, max_noise=a.max_noise,
         turbulence_modes=a.modes, ramp_steps=a.ramp, min_difficulty=a.min_d)
     critic_air = tuple(a.critic_air.split(",")) if a.critic_air else ()
-    env = RealAirEnv(flight, dist, critic_air=critic_air, obs_bounds=a.obs_bounds)
+    cls = CrashCostRealAir if getattr(a, "crash_cost", False) else RealAirEnv
+    env = cls(flight, dist, critic_air=critic_air, obs_bounds=a.obs_bounds)
     val = RealAirEnv(flight, dataclasses.replace(dist, ramp_steps=0, p_paper=0.0),
                      critic_air=critic_air, obs_bounds=a.obs_bounds)
     return env, val, flight
@@ -215,6 +236,8 @@ def main():
                     help="'all' or chunk indices (negative from the end)")
     ap.add_argument("--update-every", type=int, default=1)
     ap.add_argument("--conditions", default="all")
+    ap.add_argument("--crash-cost", action="store_true",
+                    help="training only: a terminated step costs the energy left")
     a = ap.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -262,7 +285,8 @@ def main():
         if a.air == "paper":
             env = flight_inner
         else:
-            env = dataclasses.replace(env) if False else RealAirEnv(
+            cls = CrashCostRealAir if a.crash_cost else RealAirEnv
+            env = cls(
                 flight_inner, env.distribution, critic_air=env.critic_air,
                 obs_bounds=env.obs_bounds)
     cfg = agents.TD3Config(total_steps=a.steps, reward_scale=REWARD_SCALE,
