@@ -1,6 +1,7 @@
-"""sweeps/experiments/alpha_protection_probe.py copies closed_loop's derivative to
-add its protection: below the threshold the copy must be the original exactly,
-and above it the pitch setpoint must fall by the gain times the excess."""
+"""sweeps/experiments/alpha_protection_probe.py wraps closed_loop's derivative to
+add its protection: below the threshold it must be the original exactly, and
+above it the original with the pitch setpoint lowered by the gain times the
+excess (alpha from the body velocity in still air, independent of the probe's)."""
 
 import importlib.util
 import math

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import sys
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -22,42 +23,39 @@ import numpy as np
 
 import glider_jax.closed_loop as closed_loop
 from glider_jax.aerodynamics import air_data_components
-from glider_jax.controller import attitude_control_components
-from glider_jax.dynamics import (
-    air_relative_velocity_components,
-    flight_derivative_components,
-)
+from glider_jax.dynamics import air_relative_velocity_components
 from glider_jax.state import EULER, dcm_from_trig, euler_trig
+from sweeps.storage.results import read_csv
 
 DEG = math.pi / 180.0
-#: docs/robust-run/optimum.csv, the mean over the eight starts, J/kg.
-B2 = {"paper": 6362, "gedeon": 3899, "allen-100m": 1371, "turbulence-light": 4422,
-      "turbulence-moderate": 2011}
+#: Conditions flown; their B2 is docs/robust-run's (8 restarts).
+NAMES = ("paper", "gedeon", "allen-100m", "turbulence-light", "turbulence-moderate")
+OPTIMUM = Path(__file__).resolve().parents[2] / "docs/robust-run/optimum.csv"
 
 
 def protected_derivative(alpha_p: float, gain: float):
-    """closed_loop's derivative with the pitch setpoint lowered above alpha_p rad."""
+    """closed_loop's derivative with the pitch setpoint lowered by
+    gain (alpha - alpha_p) above alpha_p rad: the original, fed that setpoint."""
+    original = closed_loop._closed_loop_derivative_components
 
     def derivative(af, field, y, setpoints, t):
         flight = y[:12]
-        keep = closed_loop._fusion_boundary(t)
-        trig = keep(euler_trig(*flight[EULER]))
-        c_nb = dcm_from_trig(trig)
-        vel_air = air_relative_velocity_components(field, c_nb, flight, t)
-        air = keep(air_data_components(*vel_air))
-        theta_sp = setpoints[0] - gain * jnp.maximum(air[1] - alpha_p, 0.0)
-        phi_sp = setpoints[1]
-        phi, theta = flight[6], flight[7]
-        de, da = attitude_control_components(
-            af, phi, theta, flight[9], flight[10], air[0], theta_sp, phi_sp, y[12],
-            y[13], cos_phi=trig[0])
-        surfaces = (*keep((de, da)), jnp.zeros_like(da))
-        d_flight = flight_derivative_components(
-            af, field, flight, surfaces, t, trig=trig, vel_air=vel_air, air=air,
-            c_nb=c_nb, boundary=keep)[0]
-        return keep((*d_flight, theta_sp - theta, phi_sp - phi))
+        keep = closed_loop._fusion_boundary(t)  # as the original computes alpha
+        c_nb = dcm_from_trig(keep(euler_trig(*flight[EULER])))
+        alpha = keep(air_data_components(
+            *air_relative_velocity_components(field, c_nb, flight, t)))[1]
+        lowered = (setpoints[0] - gain * jnp.maximum(alpha - alpha_p, 0.0),
+                   setpoints[1])
+        return original(af, field, y, lowered, t)
 
     return derivative
+
+
+def b2_means() -> dict[str, float]:
+    """docs/robust-run's B2 per condition in NAMES, the mean over its starts, J/kg."""
+    rows = read_csv(OPTIMUM)
+    return {n: float(np.mean([float(r["R"]) for r in rows if r["condition"] == n]))
+            for n in NAMES}
 
 
 def main():
@@ -70,11 +68,12 @@ def main():
     from sweeps.stages.fly import RolloutBatch, fly
     from sweeps.stages.robust import CONDITIONS, condition_key, condition_params
 
+    b2 = b2_means()
     policy, table = load_agents(run)
     idx = [i for i, a in enumerate(table) if a.group == "S0"]
     policy = jax.tree.map(lambda x: np.asarray(x)[idx], policy)
     env = agent_env(run)
-    for cond in (c for c in CONDITIONS if c.name in B2):
+    for cond in (c for c in CONDITIONS if c.name in NAMES):
         key = condition_key(0, cond.name)
         batch = RolloutBatch()
         for a in range(len(idx)):
@@ -82,7 +81,7 @@ def main():
                 batch.add(a, condition_params(cond, s, table[idx[a]].cues, key))
         out = fly(policy, batch, jax.random.fold_in(key, 1), env=env,
                   label=cond.name)
-        ratio = out["R"].reshape(len(idx), 8).mean(axis=1) / B2[cond.name]
+        ratio = out["R"].reshape(len(idx), 8).mean(axis=1) / b2[cond.name]
         steps = np.asarray(out["trajectory"]["valid"]).sum(axis=1)
         print(f"alpha_p {sys.argv[1]} deg, K {gain}: {cond.name:20s} R / B2 mean "
               f"{ratio.mean():.2f} median {np.median(ratio):.2f}, flights of 100 s "

@@ -121,7 +121,7 @@ def make_envs(a):
         p_turbulence=a.p_turb, max_noise=a.max_noise,
         turbulence_modes=a.modes, ramp_steps=a.ramp, min_difficulty=a.min_d)
     critic_air = tuple(a.critic_air.split(",")) if a.critic_air else ()
-    cls = CrashCostRealAir if getattr(a, "crash_cost", False) else RealAirEnv
+    cls = CrashCostRealAir if a.crash_cost else RealAirEnv
     env = cls(flight, dist, critic_air=critic_air, obs_bounds=a.obs_bounds)
     val = RealAirEnv(flight, dataclasses.replace(dist, ramp_steps=0, p_paper=0.0),
                      critic_air=critic_air, obs_bounds=a.obs_bounds)
@@ -285,10 +285,8 @@ def main():
         if a.air == "paper":
             env = flight_inner
         else:
-            cls = CrashCostRealAir if a.crash_cost else RealAirEnv
-            env = cls(
-                flight_inner, env.distribution, critic_air=env.critic_air,
-                obs_bounds=env.obs_bounds)
+            env = type(env)(flight_inner, env.distribution,
+                            critic_air=env.critic_air, obs_bounds=env.obs_bounds)
     cfg = agents.TD3Config(total_steps=a.steps, reward_scale=REWARD_SCALE,
                            log_interval=1000, critic="privileged",
                            update_every=a.update_every, buffer_size=100_000,
