@@ -6,7 +6,8 @@ noise at its reset (``draw_real_air``), as glider_jax.varied_air does, from a
 mixture (``RealAirDistribution``, every number a choice named in its comments):
 
 - with probability ``p_paper`` the paper's air exactly (eq. 5: one Gaussian, w0
-  8 m/s, spread 2500 m^2 at the origin; no wind, gust or noise);
+  8 m/s, spread 2500 m^2 at the origin; no wind, gust or noise), of which a share
+  ``p_paper_turbulence`` (0 by default) carries the turbulence below;
 - else, with probability ``p_allen``, one Allen (2006) thermal (glider_jax.allen)
   near the origin, w* and the start height uniform in their ranges;
 - else 1 to ``max_thermals`` thermals, Gedeon's profile with probability
@@ -74,6 +75,8 @@ class RealAirDistribution:
     p_wind: float = 0.5
     max_wind: float = 4.0  # m/s, uniform speed, uniform direction
     p_turbulence: float = 0.5
+    #: of the paper's-air draws: the paper's thermal in turbulence (as above)
+    p_paper_turbulence: float = 0.0
     max_turbulence: float = 1.0  # times MIL-F-8785C's moderate sigma_w at 100 m
     p_noise: float = 0.5
     max_noise: float = 2.0  # times TYPICAL_CUE_NOISE
@@ -83,7 +86,7 @@ class RealAirDistribution:
 
     def __post_init__(self):
         for name in ("p_paper", "p_allen", "p_gedeon", "p_wind", "p_turbulence",
-                     "p_noise", "min_difficulty"):
+                     "p_paper_turbulence", "p_noise", "min_difficulty"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"RealAirDistribution.{name} = {v!r} is out of "
@@ -230,7 +233,10 @@ def draw_real_air(dist: RealAirDistribution, key: jax.Array,
     altitude = jnp.where(is_allen, altitude, PAPER_ALTITUDE)
 
     k_t = jax.random.split(ks[13], 3)
-    turb = jnp.where(flag(k_t[0], dist.p_turbulence), d * jax.random.uniform(
+    turbulent = jnp.where(
+        is_paper, jax.random.uniform(k_t[0], ()) < dist.p_paper_turbulence,
+        flag(k_t[0], dist.p_turbulence))
+    turb = jnp.where(turbulent, d * jax.random.uniform(
         k_t[1], (), maxval=dist.max_turbulence), 0.0)
     gust = von_karman_turbulence(k_t[2], None, "moderate",
                                  n_modes=dist.turbulence_modes,

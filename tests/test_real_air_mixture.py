@@ -71,6 +71,23 @@ def test_modifiers_in_their_proportions_and_ranges():
         amp[f["turbulence"] > 0] > 0)
 
 
+def test_paper_turbulence_in_its_proportion_and_range():
+    """p_paper_turbulence: of the paper's-air draws, that share carries a gust of
+    0 to max_turbulence; the thermal, wind and noise stay the paper's."""
+    dist = RealAirDistribution(p_paper=0.5, p_turbulence=0.2,
+                               p_paper_turbulence=0.7, max_turbulence=1.5)
+    f = _field(_draws(dist))
+    paper = f["kind"] == KINDS.index("paper")
+    on = f["turbulence"] > 0
+    n_paper, n_rest = paper.sum(), (~paper).sum()
+    assert abs(on[paper].mean() - 0.7) < 4 * np.sqrt(0.25 / n_paper)
+    assert abs(on[~paper].mean() - 0.2) < 4 * np.sqrt(0.25 / n_rest)
+    top = f["turbulence"][paper].max()
+    assert top <= 1.5 and top > 0.95 * 1.5
+    assert np.all(f["wind_speed"][paper] == 0) and np.all(f["noise"][paper] == 0)
+    assert np.all(f["start_altitude"][paper] == 100.0)
+
+
 def test_thermal_ranges_and_counts():
     dist = RealAirDistribution(p_paper=0.0, p_allen=0.0, max_thermals=3,
                                w0=(5.0, 10.0), radius=(40.0, 65.0),

@@ -6,6 +6,10 @@ draws of the training air (per kind, with why flights end).
         --seeds 4 --steps 35000 [--p-paper 0.4 --ramp 20000 --critic-air ...]
     python sweeps/experiments/real_air_probe.py OUT --baseline docs/paper-run
 
+The distribution's fields are flags (``--p-gedeon``, ``--w0 LOW,HIGH``, ``--radius``,
+``--p-paper-turb``, ...): ``--p-paper 0 --p-allen 0 --p-gedeon 0 --max-thermals 1
+--offset 0 --w0 8,8 --radius 50,50 --max-wind 0 --p-turb 1 --max-noise 0`` trains in
+the paper's thermal with turbulence only (agents/README.md: the specialist).
 ``--crash-cost`` trains with CrashCostRealAir: a terminated step also costs the
 energy the glider had left (agents/README.md, Real air: what each technique bought).
 
@@ -104,6 +108,11 @@ def memory_env(frames: int):
                                                       last_action=False)
 
 
+def pair(text: str) -> tuple[float, float]:
+    lo, hi = (float(x) for x in text.split(","))
+    return lo, hi
+
+
 def make_envs(a):
     """(training env, in-distribution validation env or None, flight env)."""
     flight = memory_env(a.memory)
@@ -117,8 +126,9 @@ def make_envs(a):
         return env, env, flight
     dist = RealAirDistribution(
         p_paper=a.p_paper, p_allen=a.p_allen, max_thermals=a.max_thermals,
+        p_gedeon=a.p_gedeon, w0=pair(a.w0), radius=pair(a.radius),
         centre_offset=a.offset, max_wind=a.max_wind, max_turbulence=a.max_turb,
-        p_turbulence=a.p_turb, max_noise=a.max_noise,
+        p_turbulence=a.p_turb, p_paper_turbulence=a.p_paper_turb, max_noise=a.max_noise,
         turbulence_modes=a.modes, ramp_steps=a.ramp, min_difficulty=a.min_d)
     critic_air = tuple(a.critic_air.split(",")) if a.critic_air else ()
     cls = CrashCostRealAir if a.crash_cost else RealAirEnv
@@ -223,6 +233,10 @@ def main():
     ap.add_argument("--p-paper", type=float, default=0.4)
     ap.add_argument("--p-allen", type=float, default=0.25)
     ap.add_argument("--p-turb", type=float, default=0.5)
+    ap.add_argument("--p-paper-turb", type=float, default=0.0)
+    ap.add_argument("--p-gedeon", type=float, default=0.5)
+    ap.add_argument("--w0", default="5,10", help="m/s, LOW,HIGH")
+    ap.add_argument("--radius", default="40,65", help="m, LOW,HIGH")
     ap.add_argument("--max-thermals", type=int, default=2)
     ap.add_argument("--offset", type=float, default=25.0)
     ap.add_argument("--max-wind", type=float, default=4.0)
