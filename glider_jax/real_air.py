@@ -75,7 +75,7 @@ class RealAirDistribution:
     p_wind: float = 0.5
     max_wind: float = 4.0  # m/s, uniform speed, uniform direction
     p_turbulence: float = 0.5
-    #: of the paper's-air draws: the paper's thermal in turbulence (as above)
+    #: the share of the paper's-air draws that carry turbulence as the others do
     p_paper_turbulence: float = 0.0
     max_turbulence: float = 1.0  # times MIL-F-8785C's moderate sigma_w at 100 m
     p_noise: float = 0.5
@@ -233,9 +233,8 @@ def draw_real_air(dist: RealAirDistribution, key: jax.Array,
     altitude = jnp.where(is_allen, altitude, PAPER_ALTITUDE)
 
     k_t = jax.random.split(ks[13], 3)
-    turbulent = jnp.where(
-        is_paper, jax.random.uniform(k_t[0], ()) < dist.p_paper_turbulence,
-        flag(k_t[0], dist.p_turbulence))
+    p_turbulent = jnp.where(is_paper, dist.p_paper_turbulence, dist.p_turbulence)
+    turbulent = jax.random.uniform(k_t[0], ()) < p_turbulent
     turb = jnp.where(turbulent, d * jax.random.uniform(
         k_t[1], (), maxval=dist.max_turbulence), 0.0)
     gust = von_karman_turbulence(k_t[2], None, "moderate",
