@@ -11,7 +11,6 @@ an env may also give the critics an observation of their own (PrivilegedEnv).
 ``from_gymnax`` adapts a gymnax 1.x environment to that contract.
 """
 
-from agents.buffer import ReplayBuffer, buffer_nbytes
 from agents.checkpoint import (
     CheckpointError,
     read_meta,
@@ -35,6 +34,7 @@ from agents.learners import (
     make_train_chunks,
     validate_config,
 )
+from agents.replay import Replay, replay_nbytes
 from agents.shac import SHACState
 from agents.shac_config import SHACConfig
 from agents.td3 import TrainState
@@ -44,7 +44,7 @@ __all__ = [
     "Env",
     "GymnaxEnv",
     "LEARNERS",
-    "ReplayBuffer",
+    "Replay",
     "Policy",
     "PrivilegedEnv",
     "SHACConfig",
@@ -64,7 +64,7 @@ __all__ = [
     "save_checkpoint",
     "stack_configs",
     "TrainState",
-    "buffer_nbytes",
+    "replay_nbytes",
     "make_train",
     "make_train_chunks",
     "validate_config",

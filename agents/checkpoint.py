@@ -29,6 +29,7 @@ import orbax.checkpoint as ocp
 
 from agents.contract import Env
 from agents.learners import LearnerConfig, learner_name
+from agents.replay import replay_cleared
 from agents.shac import Ctx, init_shac_state
 from agents.td3 import Nets, TrainState, init_state
 
@@ -202,8 +203,7 @@ def restore_checkpoint(path: str | os.PathLike, config: LearnerConfig, env: Env,
         raise CheckpointError(f"checkpoint {path} is partial or corrupt: {err}"
                               ) from err
     if not meta["include_buffer"]:
-        empty = jax.tree.map(lambda x: jax.numpy.zeros(x.shape, x.dtype), like.buffer)
-        state = state.replace(buffer=empty)
+        state = state.replace(buffer=replay_cleared(like.buffer))
     return state
 
 

@@ -73,6 +73,9 @@ class TD3Config:
     critic: str = _static("symmetric")
     lr_final_fraction: float | None = _static(None)
     update_every: int = _static(1)
+    history_frames: int = _static(0)
+    history_last_action: bool = _static(False)
+    final_capacity: int | None = _static(None)
 
     @property
     def warmup_steps(self) -> int:
@@ -81,6 +84,11 @@ class TD3Config:
             return int(self.learning_starts)
         auto = min(max(self.total_steps // 20, 1000), 5000)
         return min(auto, self.total_steps // 4)
+
+    @property
+    def replay_capacity(self) -> int:
+        """Steps the replay holds: min(buffer_size, total_steps)."""
+        return min(self.buffer_size, self.total_steps)
 
     @property
     def privileged_critic(self) -> bool:

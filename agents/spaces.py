@@ -44,8 +44,27 @@ def make_scaling(obs_space: Any, act_space: Any, normalize_obs: bool) -> Scaling
     With normalize_obs, each dim with finite low < high maps [low, high] to [-1, 1]
     by (obs - mid) / half_range; the others (and all, without it) pass unchanged.
     """
+    return window_scaling(obs_space, act_space, normalize_obs, frames=0,
+                          last_action=False)
+
+
+def window_scaling(obs_space: Any, act_space: Any, normalize_obs: bool, *,
+                   frames: int, last_action: bool, head_space: Any = None
+                   ) -> Scaling:
+    """make_scaling's rule for a window (agents/replay.py): the head
+    (head_space, default obs_space; a privileged critic's own observation),
+    ``frames`` past observations of obs_space and, with last_action, the last
+    normalised action, whose bounds are [-1, 1]."""
     dtype = jnp.result_type(float)
+    head_low, head_high = _bounds(obs_space if head_space is None else head_space,
+                                  dtype)
     low, high = _bounds(obs_space, dtype)
+    lows, highs = [head_low] + [low] * frames, [head_high] + [high] * frames
+    if last_action:
+        n_act = tuple(act_space.shape)[0]
+        lows.append(-jnp.ones((n_act,), dtype))
+        highs.append(jnp.ones((n_act,), dtype))
+    low, high = jnp.concatenate(lows), jnp.concatenate(highs)
     ok = jnp.isfinite(low) & jnp.isfinite(high) & (high > low) & normalize_obs
     mid = jnp.where(ok, 0.5 * (low + high), 0.0)
     scale = jnp.where(ok, 2.0 / jnp.where(ok, high - low, 1.0), 1.0)

@@ -9,27 +9,27 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from agents.buffer import (
-    ReplayBuffer,
-    Transition,
-    buffer_init,
-)
 from agents.config import TD3Config
 from agents.contract import Env
 from agents.networks import Actor, Critic, TwinCritic, first_head
-from agents.spaces import Scaling, make_scaling
+from agents.replay import Replay, Transition, policy_window, replay_init
+from agents.spaces import Scaling, window_scaling
 
 
 @struct.dataclass
 class TrainState:
     """Everything one agent needs to continue training (a pytree of arrays).
 
-    actor/critic params and their targets, Adam states, the replay buffer, the
-    env state and current observation, the rng key (raw uint32 (2,)), the env
-    step count, the running (unscaled) return of the current episode and the
-    obs/action scaling taken from the env's spaces; critic_scaling normalises
-    the critic observations of a privileged critic (None for a symmetric one,
-    whose critics take the actor's scaled observation).
+    actor/critic params and their targets, Adam states, the replay
+    (agents/replay.py: each step once, the policy's windows rebuilt from it),
+    the env state and current observation (the env's, one step; the policy
+    acts on its window, ``acting_obs``), the rng key (raw uint32 (2,)), the
+    env step count, the running (unscaled) return of the current episode and
+    the obs/action scaling of the policy's window, taken from the env's
+    spaces; critic_scaling normalises the critic's windows of a privileged
+    critic (None for a symmetric one, whose critics take the actor's scaled
+    window), critic_obs the env's critic observation of the current state
+    (None for a symmetric critic).
     """
 
     actor: Any
@@ -38,7 +38,7 @@ class TrainState:
     critic_target: Any
     actor_opt: Any
     critic_opt: Any
-    buffer: ReplayBuffer
+    buffer: Replay
     env_state: Any
     obs: jax.Array
     key: jax.Array
@@ -46,6 +46,12 @@ class TrainState:
     episode_return: jax.Array
     scaling: Scaling
     critic_scaling: Scaling | None = None
+    critic_obs: jax.Array | None = None
+
+    @property
+    def acting_obs(self) -> jax.Array:
+        """The policy's window at the current step (its unscaled input)."""
+        return policy_window(self.buffer, self.obs)
 
 
 class Nets:
@@ -79,7 +85,7 @@ def raw_key(key: jax.Array) -> jax.Array:
 
 def init_state(config: TD3Config, nets: Nets, env: Env, env_params: Any,
                key: jax.Array) -> TrainState:
-    """Fresh networks (targets equal to them), empty buffer, env reset.
+    """Fresh networks (targets equal to them), empty replay, env reset.
 
     A privileged critic is initialised on the env's critic observation; the
     random draws are the same for both kinds of critic."""
@@ -87,28 +93,36 @@ def init_state(config: TD3Config, nets: Nets, env: Env, env_params: Any,
     key, k_actor, k_critic, k_reset = jax.random.split(key, 4)
     obs_space = env.observation_space(env_params)
     act_space = env.action_space(env_params)
-    scaling = make_scaling(obs_space, act_space, config.normalize_obs)
+    window = {"frames": config.history_frames,
+              "last_action": config.history_last_action}
+    scaling = window_scaling(obs_space, act_space, config.normalize_obs, **window)
     obs, env_state = env.reset(k_reset, env_params)
     act_dim = act_space.shape[0]
-    dummy_a = jnp.zeros((act_dim,), obs.dtype)
-    actor = nets.actor.init(k_actor, scaling.obs(obs))
-    critic_scaling, critic_dim, critic_in = None, None, scaling.obs(obs)
+    critic_scaling = critic_obs = critic_dim = None
     if config.privileged_critic:
-        critic_scaling = make_scaling(env.critic_observation_space(env_params),
-                                      act_space, config.normalize_obs)
+        critic_scaling = window_scaling(
+            obs_space, act_space, config.normalize_obs, **window,
+            head_space=env.critic_observation_space(env_params))
         critic_obs = env.critic_observation(env_params, env_state)
         critic_dim = critic_obs.shape[0]
-        critic_in = critic_scaling.obs(critic_obs)
-    critic = nets.critic.init(k_critic, critic_in, dummy_a)
-    buf = buffer_init(config.buffer_size, obs.shape[0], act_dim, obs.dtype,
-                      critic_dim)
+    buf = replay_init(config.replay_capacity, obs.shape[0], act_dim, **window,
+                      critic_obs_dim=critic_dim,
+                      final_capacity=config.final_capacity, dtype=obs.dtype)
+    acting = policy_window(buf, obs)
+    actor = nets.actor.init(k_actor, scaling.obs(acting))
+    critic_in = scaling.obs(acting)
+    if critic_obs is not None:
+        critic_in = critic_scaling.obs(jnp.concatenate(
+            [critic_obs.astype(acting.dtype), acting[obs.shape[0]:]]))
+    critic = nets.critic.init(k_critic, critic_in, jnp.zeros((act_dim,),
+                                                             obs.dtype))
     return TrainState(
         actor=actor, actor_target=actor, critic=critic, critic_target=critic,
         actor_opt=nets.actor_tx.init(actor), critic_opt=nets.critic_tx.init(critic),
         buffer=buf, env_state=env_state, obs=obs, key=key,
         step=jnp.zeros((), jnp.int32),
         episode_return=jnp.zeros((), jnp.float32), scaling=scaling,
-        critic_scaling=critic_scaling,
+        critic_scaling=critic_scaling, critic_obs=critic_obs,
     )
 
 

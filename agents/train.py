@@ -17,10 +17,12 @@ update_every)::
           _transition x pd
             _collect                ue env steps:
               _env_step x ue          act (uniform during warm-up, else
-                                      pi(o) + noise), env.step (auto-reset),
-                                      store (o, a, r, o', terminated), count
-                                      finished episodes
-            _update_critic          gather a batch, one critic update (eq. 9)
+                                      pi(window) + noise), env.step
+                                      (auto-reset), store the step once
+                                      (agents/replay.py), count finished
+                                      episodes
+            _update_critic          gather a batch (windows rebuilt), one
+                                    critic update (eq. 9)
           _update_actor             on the last transition's batch: one actor
                                     update (eq. 10) and the Polyak targets (eq. 11)
 
@@ -43,9 +45,9 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from agents.buffer import Transition, buffer_add, buffer_gather
 from agents.config import TD3Config
 from agents.contract import FINAL_CRITIC_OBSERVATION, Env
+from agents.replay import ReplayStep, Transition, replay_add, replay_gather
 from agents.td3 import (
     CriticStats,
     Nets,
@@ -127,16 +129,17 @@ def _act(config: TD3Config, nets: Nets, state: TrainState, uniform: jax.Array,
 
     uniform (in [-1, 1]) and noise (standard normal) are pre-drawn, (action_dim,).
     """
-    a = nets.actor.apply(state.actor, state.scaling.obs(state.obs))
+    a = nets.actor.apply(state.actor, state.scaling.obs(state.acting_obs))
     a = a + config.exploration_noise * noise
     return jnp.where(state.step < config.warmup_steps, uniform, jnp.clip(a, -1, 1))
 
 
 def _critic_observations(config: TD3Config, env: Env, env_params: Any,
-                         state: TrainState, info: dict
+                         env_state: Any, info: dict
                          ) -> tuple[jax.Array | None, jax.Array | None]:
-    """(None, None) or, for a privileged critic, the critic observations of the
-    state acted in and of the state reached (before any reset) for the buffer."""
+    """(None, None) or, for a privileged critic, the critic observations of
+    the state reached before any reset (info's) and of the state the agent
+    acts in next (after any reset)."""
     if not config.privileged_critic:
         return None, None
     if FINAL_CRITIC_OBSERVATION not in info:
@@ -145,8 +148,8 @@ def _critic_observations(config: TD3Config, env: Env, env_params: Any,
             f" from {type(env).__name__}.step (the critic observation before the "
             "reset, agents/contract.py); its info has only "
             f"{', '.join(sorted(info))}")
-    return (env.critic_observation(env_params, state.env_state),
-            info[FINAL_CRITIC_OBSERVATION])
+    return (info[FINAL_CRITIC_OBSERVATION],
+            env.critic_observation(env_params, env_state))
 
 
 def _check_step(env: Env, state: TrainState, obs: jax.Array, reward: jax.Array,
@@ -164,23 +167,28 @@ def _check_step(env: Env, state: TrainState, obs: jax.Array, reward: jax.Array,
 def _env_step(config: TD3Config, nets: Nets, env: Env, env_params: Any,
               state: TrainState, draws: ActionDraws, key: jax.Array
               ) -> tuple[TrainState, EpisodeStats]:
-    """One env step: act, env.step (auto-reset), store (o, a, r x reward_scale,
-    final obs, terminated) and, for a privileged critic, the critic
-    observations of o and o'; count a finished episode and its return."""
+    """One env step: act on the policy's window, env.step (auto-reset), store
+    the step once (o, a, r x reward_scale, the flags, the final observation,
+    the next observation; the critic's too for a privileged critic); count a
+    finished episode and its return."""
     a = _act(config, nets, state, draws.uniform, draws.explore)
     obs, env_state, reward, term, trunc, info = env.step(
         key, state.env_state, state.scaling.action(a), env_params)
     _check_step(env, state, obs, reward, term, trunc, info)
     scaled = jnp.asarray(reward, jnp.float32) * config.reward_scale
-    buf = buffer_add(state.buffer, state.obs, a, scaled, info["final_observation"],
-                     term, *_critic_observations(config, env, env_params, state,
-                                                 info))
+    final_critic, next_critic = _critic_observations(config, env, env_params,
+                                                     env_state, info)
+    buf = replay_add(state.buffer, ReplayStep(
+        obs=state.obs, critic_obs=state.critic_obs, action=a, reward=scaled,
+        terminated=term, truncated=trunc, final_obs=info["final_observation"],
+        final_critic_obs=final_critic, next_obs=obs, next_critic_obs=next_critic))
     done = term | trunc
     ep_ret = state.episode_return + reward
     stats = EpisodeStats(episodes=done.astype(jnp.float32),
                          return_sum=jnp.where(done, ep_ret, 0.0))
     state = state.replace(
-        buffer=buf, env_state=env_state, obs=obs, step=state.step + 1,
+        buffer=buf, env_state=env_state, obs=obs, critic_obs=next_critic,
+        step=state.step + 1,
         episode_return=jnp.where(done, 0.0, ep_ret).astype(jnp.float32))
     return state, stats
 
@@ -202,7 +210,7 @@ def _iteration_draws(config: TD3Config, state: TrainState
     update_every, capacity)) and target-smoothing noise.
     """
     pd, batch, ue = config.policy_delay, config.batch_size, config.update_every
-    act_dim = state.buffer.rows.action.shape[-1]
+    act_dim = state.buffer.action.shape[-1]
     key, k_uni, k_expl, k_env, k_idx, k_tgt = jax.random.split(state.key, 6)
     size = jnp.minimum(state.buffer.size + ue * (1 + jnp.arange(pd)),
                        state.buffer.capacity)
@@ -234,7 +242,7 @@ def _update_critic(config: TD3Config, nets: Nets, state: TrainState,
     """Gather the batch at idx (batch_size,) and make one critic update with
     target noise (batch_size, action_dim), skipped (zero stats) while
     state.step <= warmup_steps; (state, stats, batch, learn)."""
-    batch = buffer_gather(state.buffer, idx)
+    batch = replay_gather(state.buffer, idx)
 
     def update(learner):
         s = state.replace(critic=learner[0], critic_opt=learner[1])

@@ -10,6 +10,7 @@ import numpy as np
 
 from agents.config import TD3Config
 from agents.contract import Env, has_critic_observation
+from agents.replay import MAX_FRAMES
 
 #: The allowed values of TD3Config.critic.
 CRITICS = ("symmetric", "privileged")
@@ -77,6 +78,7 @@ def _check_static(c: TD3Config) -> None:
               f"a multiple of log_interval = {c.log_interval}")
     if c.learning_starts is not None:
         _check_int("learning_starts", c.learning_starts, 0, c.total_steps)
+    _check_history(c)
     if c.matmul_dtype not in ("float32", "bfloat16"):
         _fail("matmul_dtype", c.matmul_dtype, "'float32' or 'bfloat16'")
     if c.critic not in CRITICS:
@@ -87,6 +89,21 @@ def _check_static(c: TD3Config) -> None:
             isinstance(s, int) and s >= 1 for s in sizes
         ):
             _fail(name, sizes, "a tuple of positive integers")
+
+
+def _check_history(c: TD3Config) -> None:
+    """history_frames in [0, MAX_FRAMES] and its window within the replay's
+    capacity, history_last_action a bool, final_capacity None or >= 1."""
+    _check_int("history_frames", c.history_frames, 0, MAX_FRAMES)
+    if c.history_frames + 1 > c.replay_capacity:
+        _fail("history_frames", c.history_frames,
+              f"at most {c.replay_capacity - 1}: its window of "
+              f"{c.history_frames + 1} steps must fit the replay's capacity "
+              f"min(buffer_size, total_steps) = {c.replay_capacity}")
+    if not isinstance(c.history_last_action, bool):
+        _fail("history_last_action", c.history_last_action, "True or False")
+    if c.final_capacity is not None:
+        _check_int("final_capacity", c.final_capacity, 1)
 
 
 def space_dim(space: Any, what: str) -> int:

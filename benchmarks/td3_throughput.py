@@ -149,7 +149,7 @@ def _updates_only(cfg, env, params, steps: int):
     buffer, without env steps or buffer adds: what sbx's train() times."""
     import jax
 
-    from agents.buffer import buffer_gather
+    from agents.replay import replay_gather
     from agents.td3 import Nets, actor_update, critic_update
 
     nets = Nets(cfg, env.action_space(params).shape[0])
@@ -159,10 +159,10 @@ def _updates_only(cfg, env, params, steps: int):
         key, k_idx, k_tgt = jax.random.split(state.key, 3)
         idx = jax.random.randint(k_idx, (pd, batch), 0, state.buffer.size)
         noise = jax.random.normal(
-            k_tgt, (pd, batch, state.buffer.rows.action.shape[-1]))
+            k_tgt, (pd, batch, state.buffer.action.shape[-1]))
         state = state.replace(key=key)
         for j in range(pd):
-            b = buffer_gather(state.buffer, idx[j])
+            b = replay_gather(state.buffer, idx[j])
             state, _ = critic_update(cfg, nets, state, b, None, noise[j])
         state, _ = actor_update(cfg, nets, state, b.obs)
         return state, None

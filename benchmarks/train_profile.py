@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 
 import agents
-from agents.buffer import buffer_add, buffer_gather
+from agents.replay import ReplayStep, replay_add, replay_gather
 from agents.td3 import Nets, actor_update, critic_update
 from glider_jax import SoaringEnv
 from sweeps.spec import FULL_PRESETS, PRESETS
@@ -103,27 +103,27 @@ def part_seconds(cfg, env, params, state, steps: int, repeats: int) -> dict:
         return s.replace(key=key, env_state=es, obs=obs)
 
     def act(s, p):
-        a = nets.actor.apply(s.actor, s.scaling.obs(s.obs))
+        a = nets.actor.apply(s.actor, s.scaling.obs(s.acting_obs))
         return s.replace(obs=s.obs + 1e-6 * a.sum())
 
     def add(s, p):
-        b = s.buffer
-        return s.replace(buffer=buffer_add(
-            b, s.obs, jnp.zeros(2), jnp.zeros(()), s.obs, jnp.zeros((), bool),
-            *(() if b.critic_obs is None else (b.critic_obs[0], b.critic_obs[0]))))
+        b, no = s.buffer, jnp.zeros((), bool)
+        c = None if b.critic_obs is None else b.critic_obs[0]
+        return s.replace(buffer=replay_add(b, ReplayStep(
+            s.obs, c, jnp.zeros(2), jnp.zeros(()), no, no, s.obs, c, s.obs, c)))
 
     def sample(s, p):
-        got = buffer_gather(s.buffer, (batch_idx[0] + s.step) % cfg.batch_size)
+        got = replay_gather(s.buffer, (batch_idx[0] + s.step) % cfg.batch_size)
         return s.replace(obs=s.obs + 1e-9 * got.reward.sum())
 
-    fixed = buffer_gather(jax.tree.map(lambda x: x[0], state.buffer), batch_idx[0])
+    fixed = replay_gather(jax.tree.map(lambda x: x[0], state.buffer), batch_idx[0])
 
     def critic(s, p):
         return critic_update(cfg, nets, s, fixed, None,
                              jnp.zeros((cfg.batch_size, 2)))[0]
 
     def actor(s, p):
-        cobs = fixed.get("critic_obs")
+        cobs = fixed.critic_obs
         return actor_update(cfg, nets, s, fixed.obs, cobs)[0]
 
     per_step = {"env step (auto-reset)": (env_step, 1.0), "reset alone": (reset, None),

@@ -292,6 +292,15 @@ def flight_env(spec: StudySpec):
     return with_memory(SoaringEnv(), spec)
 
 
+def policy_env(spec: StudySpec):
+    """The env the spec's learner trains its policy on in the paper's air:
+    SoaringEnv for TD3, whose policy keeps its own window of past frames
+    (TD3Config.history_frames, agents/replay.py), flight_env for SHAC."""
+    from glider_jax import SoaringEnv
+
+    return SoaringEnv() if spec.learner == "td3" else flight_env(spec)
+
+
 #: What a preview preset (quick, full-quick) changes: one training start, a
 #: metrics row per 500 steps and a shorter B2 search.
 _PREVIEW: dict[str, object] = {

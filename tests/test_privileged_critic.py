@@ -17,7 +17,7 @@ from pendulum_env import PendulumEnv, PrivilegedPendulumEnv
 from test_td3_helpers import assert_trees_equal, tiny_config
 
 import agents
-from agents.buffer import Transition
+from agents.replay import Transition, replay_gather
 from agents.td3 import Nets, actor_update, init_state, td_target
 from glider_jax import (
     CRITIC_EXTRAS,
@@ -73,20 +73,26 @@ def test_same_draws_for_both_critics(trained):
     """Only what the critics see differs: the warm-up (uniform actions from the
     same keys, no updates) is the same flight for both."""
     sym, priv = trained["symmetric"][0], trained["privileged"][0]
-    np.testing.assert_array_equal(sym.buffer.rows.obs[:, :100],
-                                  priv.buffer.rows.obs[:, :100])
-    np.testing.assert_array_equal(sym.buffer.rows.action[:, :100],
-                                  priv.buffer.rows.action[:, :100])
+    np.testing.assert_array_equal(sym.buffer.obs[:, :100],
+                                  priv.buffer.obs[:, :100])
+    np.testing.assert_array_equal(sym.buffer.action[:, :100],
+                                  priv.buffer.action[:, :100])
     assert_trees_equal(sym.env_state, priv.env_state)  # the same uniform keys
+
+
+def _stored(state) -> agents.replay.Transition:
+    """The first agent's 500 steps as the update reads them."""
+    replay = jax.tree.map(lambda x: x[0], state.buffer)
+    return jax.tree.map(np.asarray, replay_gather(replay, jnp.arange(500)))
 
 
 def test_buffer_holds_critic_obs_only_when_privileged(trained):
     sym, priv = trained["symmetric"][0], trained["privileged"][0]
-    rows = sym.buffer.rows
-    assert rows.critic_obs is None and rows.next_critic_obs is None
+    assert sym.buffer.critic_obs is None and sym.buffer.final_critic_obs is None
     assert sym.critic_scaling is None
-    assert len(jax.tree.leaves(sym.buffer)) == 7  # as before the option existed
-    b = jax.tree.map(lambda x: np.asarray(x[0]), priv.buffer.rows)
+    rows = _stored(sym)
+    assert rows.critic_obs is None and rows.next_critic_obs is None
+    b = _stored(priv)
     assert b.critic_obs.shape == b.next_critic_obs.shape == (500, 3)
     # critic obs (th, thdot, left) describe the same states as the obs
     np.testing.assert_allclose(np.cos(b.critic_obs[:400, 0]), b.obs[:400, 0],
@@ -99,8 +105,9 @@ def test_buffer_holds_critic_obs_only_when_privileged(trained):
     assert np.all(cont[:199] < 1e-6) and cont[199] > 0.1
     np.testing.assert_allclose(b.next_critic_obs[199, 2], 0.0, atol=1e-6)
     np.testing.assert_allclose(b.critic_obs[200, 2], 1.0)
-    nb = agents.buffer_nbytes
-    assert nb(500, 3, 1, critic_obs_dim=3) - nb(500, 3, 1) == 500 * 2 * 3 * 4
+    nb = agents.replay_nbytes
+    # per slot (501) and per final (32): the critic's 3 float32
+    assert nb(500, 3, 1, critic_obs_dim=3) - nb(500, 3, 1) == (501 + 32) * 3 * 4
 
 
 def _mlp(params, x, out_fn=lambda y: y):

@@ -5,6 +5,7 @@ bad inputs; the slow suite's tests/test_real_air_mixture.py the draws)."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import pytest
 
@@ -26,12 +27,14 @@ def test_the_real_air_preset_is_the_paper_study_in_real_air():
     assert len(PRESETS["real-air"].agents()) == 88
 
 
-def test_real_air_training_env_wraps_the_actors_memory_and_shows_the_critic_the_air():
+def test_real_air_training_env_shows_the_critic_the_air_and_td3_keeps_the_memory():
     spec = PRESETS["real-air"]
     env = training_env(spec)
     assert isinstance(env, RealAirEnv)
-    assert isinstance(env.inner, CueMemory) and env.inner.frames == 2
-    assert isinstance(env.inner.inner, SoaringEnv) and not env.inner.last_action
+    # TD3 keeps the actors' two past frames itself (agents/replay.py)
+    assert isinstance(env.inner, SoaringEnv)
+    config = td3_config(spec)
+    assert config.history_frames == 2 and not config.history_last_action
     assert env.critic_air == tuple(AIR_EXTRAS) and env.obs_bounds == "paper"
     dist = env.distribution
     assert dist.turbulence_modes == REAL_AIR_MODES
@@ -39,7 +42,7 @@ def test_real_air_training_env_wraps_the_actors_memory_and_shows_the_critic_the_
     assert dist.p_paper == 0.4
     assert float(dist.difficulty(dist.ramp_steps // 2)) == pytest.approx(0.5)
     # the actor's observation is the paper-air actor's: same size and bounds
-    flight = CueMemory(SoaringEnv(), frames=2, last_action=False)
+    flight = SoaringEnv()
     p = flight.default_params
     box, own = env.observation_space(p), flight.observation_space(p)
     assert box.shape == own.shape
@@ -48,7 +51,10 @@ def test_real_air_training_env_wraps_the_actors_memory_and_shows_the_critic_the_
     extra = sum(size for size, _ in AIR_EXTRAS.values())
     assert (env.critic_observation_space(p).shape[0]
             == flight.critic_observation_space(p).shape[0] + extra)
-    assert td3_config(spec).update_every == 2
+    assert config.update_every == 2
+    # SHAC still trains on CueMemory's window
+    shac = training_env(dataclasses.replace(spec, learner="shac"))
+    assert isinstance(shac.inner.inner, CueMemory) and shac.inner.inner.frames == 2
 
 
 def _train_args(**given) -> argparse.Namespace:

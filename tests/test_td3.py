@@ -11,8 +11,8 @@ from pendulum_env import Box
 from test_td3_helpers import ENV, PARAMS, CountEnv, tiny_config
 
 import agents
-from agents.buffer import Transition
 from agents.checkpoint import abstract_state
+from agents.replay import Transition, replay_gather
 from agents.spaces import make_scaling
 from agents.td3 import Nets, init_state, td_target
 
@@ -86,7 +86,7 @@ def test_vmap_over_keys_matches_individual_runs(chunked_and_single):
     _assert_close(one.buffer, alone.buffer)
     _assert_close(one.actor, alone.actor)
     _assert_close(one.critic_target, alone.critic_target)
-    assert not np.allclose(batched.buffer.rows.obs[0], batched.buffer.rows.obs[1])
+    assert not np.allclose(batched.buffer.obs[0], batched.buffer.obs[1])
 
 
 @pytest.mark.slow  # 12 s; keeps the default suite under 10 min
@@ -124,9 +124,12 @@ def test_termination_stops_bootstrap_truncation_does_not():
 
 
 def test_buffer_stores_final_obs_at_truncation(chunked_and_single):
+    """Each step once: within an episode a step's next observation is the next
+    step's; at the truncation (step 199) the pre-reset final one, which the
+    pendulum's dynamics link to the step's own observation."""
     (s, _), _, _, _ = chunked_and_single
-    assert int(s.buffer.size) == 400
-    b = jax.tree.map(np.asarray, s.buffer.rows)
+    assert int(s.buffer.size) == 400 and int(s.buffer.lost_finals) == 0
+    b = jax.tree.map(np.asarray, replay_gather(s.buffer, jnp.arange(400)))
     assert not np.any(b.terminated)
     cont = np.abs(b.next_obs[:399] - b.obs[1:400]).max(axis=1)
     assert np.all(cont[:199] == 0) and np.all(cont[200:399] == 0)
@@ -197,13 +200,21 @@ def test_obs_normalisation_uses_finite_bounds_only():
 
 def test_default_buffer_fits_84_and_819_agents_in_24_gib():
     cfg = agents.TD3Config(total_steps=50_000)
-    per_buffer = agents.buffer_nbytes(cfg.buffer_size, 12, 2)
-    # obs + next_obs 2*12 float32, action 2 float32, reward float32, bool terminated
-    assert per_buffer == cfg.buffer_size * (24 * 4 + 2 * 4 + 4 + 1) + 8
+    cap = cfg.replay_capacity
+    assert cap == 50_000  # min(buffer_size 100k, total_steps)
+    per_buffer = agents.replay_nbytes(cap, 12, 2)
+    # per slot (cap + 1): obs 12 float32, action 2 float32, reward float32,
+    # uint8 flags, int32 final slot; per final (cap // 16 + 1): obs, int32 step;
+    # three int32 counters
+    finals = cap // 16 + 1
+    assert per_buffer == (cap + 1) * (12 * 4 + 2 * 4 + 4 + 1 + 4) + finals * (
+        12 * 4 + 4) + 3 * 4
     env = CountEnv()
     like = abstract_state(cfg, env, env.default_params, ())
     per_agent = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(like))
-    assert per_buffer < per_agent < per_buffer * 1.05
+    assert per_buffer < per_agent < per_buffer * 1.1  # the rest: nets and Adam
     for n in (84, 819):
         assert n * per_agent < 24 * GIB, (n, n * per_agent / GIB)
-    assert 819 * per_agent > 4 * GIB  # the bound is not vacuous
+    # a row per buffer_size holding obs and next_obs (the layout before each
+    # step was stored once) took more than three times as much
+    assert 3 * per_buffer < cfg.buffer_size * (24 * 4 + 2 * 4 + 4 + 1)

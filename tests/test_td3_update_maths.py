@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from test_td3_helpers import ENV, PARAMS, CountEnv, tiny_config
 
-from agents.buffer import Transition, buffer_init
+from agents.replay import Transition, replay_gather, replay_init
 from agents.spaces import make_scaling
 from agents.td3 import Nets, actor_update, critic_update, init_state, td_target
 from agents.train import ActionDraws, _env_step
@@ -228,8 +228,8 @@ def test_actor_step_raises_q1_and_blends_the_targets(setup):
 def test_stored_terminations_keep_their_final_obs():
     """The training loop's env step on CountEnv (terminates when its counter
     reaches 5, then resets to 0): the stored transitions are (t, t + 1) with
-    terminated exactly where t + 1 = 5, and next_obs there is the final 5, not
-    the reset 0, so eq. 8 sees the termination."""
+    terminated exactly where t + 1 = 5, so eq. 8 sees the termination (its
+    next observation bootstraps nothing: the replay keeps no final there)."""
     env = CountEnv()
     cfg = tiny_config(learning_starts=100, reward_scale=0.5)
     nets = Nets(cfg, 2)
@@ -240,7 +240,8 @@ def test_stored_terminations_keep_their_final_obs():
         actor=_draw_like(shapes.actor, np.random.default_rng(0)),
         scaling=make_scaling(env.observation_space(None), env.action_space(None),
                              True),
-        buffer=buffer_init(cfg.buffer_size, 12, 2), env_state=env_state, obs=obs0)
+        buffer=replay_init(cfg.replay_capacity, 12, 2), env_state=env_state,
+        obs=obs0)
     draws = ActionDraws(uniform=jnp.zeros(2), explore=jnp.zeros(2))
 
     @jax.jit
@@ -251,10 +252,11 @@ def test_stored_terminations_keep_their_final_obs():
 
         return jax.lax.scan(body, state, None, length=12)[0]
 
-    b = jax.tree.map(np.asarray, run(state).buffer.rows)
+    b = jax.tree.map(np.asarray, replay_gather(run(state).buffer, jnp.arange(12)))
     t = np.arange(12) % 5
     np.testing.assert_array_equal(b.obs[:12, 0], t)
-    np.testing.assert_array_equal(b.next_obs[:12, 0], t + 1)
+    going = t + 1 != 5
+    np.testing.assert_array_equal(b.next_obs[:12, 0][going], (t + 1)[going])
     np.testing.assert_array_equal(b.terminated[:12], t + 1 == 5)
     np.testing.assert_array_equal(b.reward[:12], 0.5)  # 1 per step, scaled
 

@@ -93,5 +93,5 @@ def test_td3_trains_in_varied_air_with_a_privileged_critic():
     loss = np.asarray(metrics["critic_loss"])
     assert np.isnan(loss[0])  # the warm-up's interval: no update, no loss
     assert np.isfinite(loss[1:]).all()
-    assert state.buffer.rows.critic_obs.shape[-1] == env.critic_observation_space(
+    assert state.buffer.critic_obs.shape[-1] == env.critic_observation_space(
         params).shape[0]

@@ -19,7 +19,7 @@ from glider_jax.sharding import batch_sharding, shard_batch, stack_trees
 from glider_jax.smooth_breaks import SmoothBreaks
 from glider_jax.varied_air import VariedAirEnv
 from sweeps.distributed import AGENT_AXIS, agent_mesh, sync, to_host
-from sweeps.spec import AgentSpec, StudySpec, eval_params, flight_env, with_memory
+from sweeps.spec import AgentSpec, StudySpec, eval_params, policy_env, with_memory
 from sweeps.storage import checkpoints
 from sweeps.storage.progress import Progress
 from sweeps.storage.schema import CHECKPOINTS
@@ -43,7 +43,8 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
                             actor_hidden=spec.hidden, critic_hidden=spec.hidden,
                             log_interval=spec.log_interval, critic=spec.critic,
                             update_every=spec.update_every,
-                            buffer_size=spec.buffer_size, **STUDY_TD3)
+                            buffer_size=spec.buffer_size,
+                            history_frames=spec.memory_frames, **STUDY_TD3)
 
 
 #: The study's SHAC settings beyond agents.SHACConfig's defaults (Xu et al.
@@ -88,24 +89,26 @@ def real_air_distribution(spec: StudySpec) -> RealAirDistribution:
 
 
 def real_air_env(spec: StudySpec) -> RealAirEnv:
-    """RealAirEnv around SoaringEnv with the spec's actor memory (the memory sees
-    the drawn air), the critic seeing the drawn air too (every AIR_EXTRAS name;
-    only a privileged critic reads it), the paper's observation bounds."""
-    return RealAirEnv(flight_env(spec), real_air_distribution(spec),
+    """RealAirEnv around the spec's policy_env (its frames see the drawn air),
+    the critic seeing the drawn air too (every AIR_EXTRAS name; only a
+    privileged critic reads it), the paper's observation bounds."""
+    return RealAirEnv(policy_env(spec), real_air_distribution(spec),
                       critic_air=tuple(AIR_EXTRAS), obs_bounds="paper")
 
 
 def training_env(spec: StudySpec):
     """SoaringEnv, or in varied air VariedAirEnv (a new draw each episode), or
-    in real air real_air_env, with the spec's actor memory (spec.with_memory);
-    for SHAC with the smooth break margins its loss weights rewards by
+    in real air real_air_env; TD3 keeps the spec's actor memory itself
+    (td3_config's history_frames), SHAC trains on CueMemory's (spec.with_memory)
+    and with the smooth break margins its loss weights rewards by
     (glider_jax.smooth_breaks)."""
     if spec.air == "real":
         env = real_air_env(spec)
     elif spec.air == "varied":
-        env = with_memory(VariedAirEnv(), spec)
-    else:  # the paper's air: the env the policies fly in
-        env = flight_env(spec)
+        env = VariedAirEnv()
+        env = env if spec.learner == "td3" else with_memory(env, spec)
+    else:  # the paper's air
+        env = policy_env(spec)
     return SmoothBreaks(env) if spec.learner == "shac" else env
 
 
@@ -202,6 +205,21 @@ class BatchTrainer:
                                          sharding=self.sharding)
 
 
+def _refuse_lost_finals(trainer: BatchTrainer, state) -> None:
+    """Stop (before the chunk is saved) if any agent's replay overwrote the
+    final observation of a truncated step it still holds (agents/replay.py)."""
+    replay = getattr(state, "buffer", None)
+    if replay is None:
+        return
+    lost = int(np.asarray(trainer.real(replay.lost_finals)).sum())
+    if lost:
+        raise RuntimeError(
+            f"train: {lost} truncated steps lost their final observation in the "
+            "replay (TD3Config.final_capacity = "
+            f"{trainer.config.final_capacity} holds too few for episodes this "
+            "short); set a larger final_capacity")
+
+
 def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
               snapshot=None):
     """Train (or continue training) the whole batch; returns the final state.
@@ -227,6 +245,7 @@ def train_all(trainer: BatchTrainer, run_path: Path, on_chunk=None,
         jax.block_until_ready(state)
         first_seconds = first_seconds or time.perf_counter() - t0
         metrics = trainer.real(metrics)  # gathered from every process
+        _refuse_lost_finals(trainer, state)
         checkpoints.save_metrics(run_path, k, metrics)
         if snapshot is not None:
             snapshot(k, state)

@@ -18,7 +18,7 @@ import agents
 from agents.checkpoint import abstract_state
 from sweeps.distributed import is_main, sync
 from sweeps.errors import UsageError
-from sweeps.spec import AgentSpec, StudySpec, flight_env
+from sweeps.spec import AgentSpec, StudySpec, policy_env
 from sweeps.storage.atomic import atomic_write_text, collective_path
 from sweeps.storage.rundir import read_json
 from sweeps.storage.schema import AGENT_TABLE, AgentTable, read_agent_table
@@ -99,7 +99,7 @@ def load_policies(path: Path, config_of: Callable[[StudySpec], Any]
     if config.to_dict() != meta.config:
         raise UsageError(f"{path} was saved with another TD3 config than its spec "
                          "gives; refusing to load it")
-    env = flight_env(spec)
+    env = policy_env(spec)
     like = agents.policy_of(abstract_state(config, env, env.default_params,
                                            (len(table),)))
     # Whole on this process's first device (each process of a run reads it all).

@@ -29,7 +29,10 @@ were added later, its agents.json's learner config leaves out fields that held
 their first value, and its manifest records neither the tree's state nor the
 commit of each stage. ``migrate_*`` fill what it lacks with the values those runs
 ran with; nothing else reads an old folder. Schema 2 lacks StudySpec.snapshot
-(its runs kept the best snapshot).
+(its runs kept the best snapshot). Schema 3 and older TD3 configs lack the
+policy's window (TD3Config.history_frames, history_last_action,
+final_capacity): their actors saw StudySpec.memory_frames past frames through
+CueMemory, the window TD3 now keeps itself, so they read as that window.
 """
 
 from __future__ import annotations
@@ -45,8 +48,10 @@ import numpy as np
 from sweeps.storage.results import to_json, write_npz
 
 #: 1: the first runs (no number written); 2: whole specs and configs, typed
-#: records; 3: StudySpec.snapshot.
-SCHEMA_VERSION = 3
+#: records; 3: StudySpec.snapshot; 4: TD3Config.history_frames (the policy's
+#: window, kept by the learner; older runs kept the same window in CueMemory
+#: around the env, StudySpec.memory_frames frames without the last action).
+SCHEMA_VERSION = 4
 
 MANIFEST = "manifest.json"
 AGENTS = "agents"
@@ -113,12 +118,16 @@ def migrate_spec(spec: dict, version: int) -> dict:
     return {**{k: v for k, v in added.items() if k not in spec}, **spec}
 
 
-def migrate_config(config: dict, version: int) -> dict:
-    """A learner config (agents.json's "config") in today's full form."""
-    if version >= 2 or "policy_delay" not in config:  # not TD3's
+def migrate_config(config: dict, version: int, spec: dict) -> dict:
+    """A learner config (agents.json's "config") in today's full form; ``spec``
+    the migrated study spec it was trained with."""
+    if "policy_delay" not in config:  # not TD3's
         return dict(config)
-    return {**{k: v for k, v in CONFIG_ADDED_LATER.items() if k not in config},
-            **config}
+    added = {} if version >= 2 else CONFIG_ADDED_LATER
+    if version < 4:
+        added = {**added, "history_frames": spec["memory_frames"],
+                 "history_last_action": False, "final_capacity": None}
+    return {**{k: v for k, v in added.items() if k not in config}, **config}
 
 
 def robust_built_on(spec: dict) -> dict[str, str]:
@@ -199,8 +208,9 @@ class AgentTable:
         for name in ("spec", "config", "agents"):
             if name not in d:
                 raise KeyError(name)
-        return cls(spec=migrate_spec(d["spec"], version),
-                   config=migrate_config(d["config"], version), agents=d["agents"],
+        spec = migrate_spec(d["spec"], version)
+        return cls(spec=spec, config=migrate_config(d["config"], version, spec),
+                   agents=d["agents"],
                    selection=d.get("selection"), schema_version=version)
 
     def to_json(self) -> str:
