@@ -249,6 +249,23 @@ def policy_window(replay: Replay, obs: jax.Array) -> jax.Array:
     return jnp.concatenate([obs] + _memory(replay, frames, last))
 
 
+def window_step(window: jax.Array, obs: jax.Array, action: jax.Array,
+                done: jax.Array, frames: int, last_action: bool) -> jax.Array:
+    """The policy's window after a step, rolled forward as CueMemory rolls its
+    frames: ``obs`` the observation acted on next (after any reset) in front of
+    the frames kept, ``action`` the last action; after an episode's end (done)
+    ``obs`` repeated and a zero action. window: (window_dim,) as policy_window
+    gives it. The trainer carries it, so acting never reads the replay."""
+    dim = obs.shape[-1]
+    kept = window[: (frames + 1) * dim].reshape(frames + 1, dim)
+    rolled = jnp.concatenate([obs[None], kept[:-1]]).astype(window.dtype)
+    frames_now = jnp.where(done, jnp.broadcast_to(obs, kept.shape), rolled)
+    parts = [frames_now.reshape(-1)]
+    if last_action:
+        parts.append(jnp.where(done, 0.0, action).astype(window.dtype))
+    return jnp.concatenate(parts)
+
+
 def _gather_one(replay: Replay, s: jax.Array) -> Transition:
     """Step s as a Transition of windows (the critic's when held)."""
     steps, same = _past_steps(replay, s)

@@ -47,11 +47,7 @@ class TrainState:
     scaling: Scaling
     critic_scaling: Scaling | None = None
     critic_obs: jax.Array | None = None
-
-    @property
-    def acting_obs(self) -> jax.Array:
-        """The policy's window at the current step (its unscaled input)."""
-        return policy_window(self.buffer, self.obs)
+    acting_obs: jax.Array | None = None
 
 
 class Nets:
@@ -122,7 +118,7 @@ def init_state(config: TD3Config, nets: Nets, env: Env, env_params: Any,
         buffer=buf, env_state=env_state, obs=obs, key=key,
         step=jnp.zeros((), jnp.int32),
         episode_return=jnp.zeros((), jnp.float32), scaling=scaling,
-        critic_scaling=critic_scaling, critic_obs=critic_obs,
+        critic_scaling=critic_scaling, critic_obs=critic_obs, acting_obs=acting,
     )
 
 

@@ -47,7 +47,13 @@ import jax.numpy as jnp
 
 from agents.config import TD3Config
 from agents.contract import FINAL_CRITIC_OBSERVATION, Env
-from agents.replay import ReplayStep, Transition, replay_add, replay_gather
+from agents.replay import (
+    ReplayStep,
+    Transition,
+    replay_add,
+    replay_gather,
+    window_step,
+)
 from agents.td3 import (
     CriticStats,
     Nets,
@@ -186,9 +192,11 @@ def _env_step(config: TD3Config, nets: Nets, env: Env, env_params: Any,
     ep_ret = state.episode_return + reward
     stats = EpisodeStats(episodes=done.astype(jnp.float32),
                          return_sum=jnp.where(done, ep_ret, 0.0))
+    window = window_step(state.acting_obs, obs, a, done, config.history_frames,
+                         config.history_last_action)
     state = state.replace(
         buffer=buf, env_state=env_state, obs=obs, critic_obs=next_critic,
-        step=state.step + 1,
+        acting_obs=window, step=state.step + 1,
         episode_return=jnp.where(done, 0.0, ep_ret).astype(jnp.float32))
     return state, stats
 

@@ -20,6 +20,7 @@ from agents.replay import (
     replay_init,
     replay_nbytes,
     replay_sample,
+    window_step,
 )
 
 FRAMES, CAPACITY, N_STEPS = 3, 7, 26
@@ -113,6 +114,21 @@ def test_windows_across_episode_boundaries_match_frame_stacking(frames,
         np.testing.assert_array_equal(got.next_critic_obs[row], nxt_c)
     np.testing.assert_array_equal(policy_window(replay, jnp.asarray(_obs(N_STEPS))),
                                   pending)
+
+
+@pytest.mark.parametrize("frames,last_action", [(FRAMES, True), (1, False)])
+def test_the_carried_window_rolls_as_the_reference(frames, last_action):
+    """window_step (what the trainer carries to act on) gives the reference's
+    window at every step, across terminations and truncations."""
+    ref, pending = _reference(frames, last_action)
+    replay = replay_init(CAPACITY, 2, 2, frames=frames, last_action=last_action)
+    window = policy_window(replay, jnp.asarray(_obs(0)))
+    for s in range(N_STEPS):
+        np.testing.assert_array_equal(window, ref[s][0], err_msg=f"step {s}")
+        window = window_step(window, jnp.asarray(_obs(s + 1)),
+                             jnp.asarray(_action(s)), jnp.asarray(s in ENDS),
+                             frames, last_action)
+    np.testing.assert_array_equal(window, pending)
 
 
 def test_final_observation_at_a_truncation_is_the_pre_reset_one():
