@@ -51,7 +51,7 @@ def study_spec(cues: str, learner: str, seeds: int, steps: int):
     return train_spec(argparse.Namespace(
         cues=cues.replace("+", ","), seeds=seeds, steps=steps, train_start=None,
         critic=None, air=None, update_every=None, memory_frames=None,
-        train_heading_spread_deg=None, learner=learner))
+        train_heading_spread_deg=None, learner=learner, snapshot=None))
 
 
 def _compiled(spec, mesh):

@@ -46,6 +46,10 @@ class EnvParams:
     time constant in s (a variometer's is about 1-2 s), applied to the live cue
     before the noise; 0 (the default) is the paper's ideal sensor, bit for bit.
     The lag state is carried in EnvState.cue_sensed.
+    remat (static): checkpoint each RK4 step of step_env (jax.checkpoint), so
+    gradients through a flight keep one state per RK4 step instead of every
+    intermediate; the values are the same either way (closed_loop's
+    hold_setpoints). For learners that differentiate the env (SHAC).
     """
 
     airframe: Airframe = Airframe()
@@ -74,6 +78,7 @@ class EnvParams:
     physics_step_s: float = struct.field(pytree_node=False,
                                          default=DEFAULT_PHYSICS_STEP)
     episode_steps: int = struct.field(pytree_node=False, default=100)
+    remat: bool = struct.field(pytree_node=False, default=False)
 
     @property
     def substeps(self) -> int:
@@ -101,6 +106,9 @@ class EnvParams:
         check_range("EnvParams.cue_lag_s", self.cue_lag_s, low=0.0, high=100.0)
         self._validate_envelope()
         self._validate_timing()
+        if not isinstance(self.remat, bool):
+            raise ValueError(f"EnvParams.remat = {self.remat!r} is invalid; "
+                             "allowed: True or False")
         return self
 
     def _validate_envelope(self) -> None:

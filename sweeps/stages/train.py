@@ -51,9 +51,12 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
 #: 2022's), measured in agents/README.md ("SHAC: tuning"): 16 envs per agent,
 #: 100 forward steps (one episode) to stagger them, break margins softened by
 #: 0.3 of glider_jax.smooth_breaks' scales (1.0 held every run near 5,700
-#: J/kg), step sizes falling linearly to a tenth, action noise 0.1.
+#: J/kg), step sizes falling linearly to a tenth, action noise 0.1; the
+#: simulator's RK4 steps checkpointed (train_params' EnvParams.remat) instead of
+#: each agent step: 1.29x the forward and backward rate of one 64 x 32 window
+#: (benchmarks/shac_remat.py, agents/README.md, SHAC).
 STUDY_SHAC = {"num_envs": 16, "stagger_steps": 100, "survival_scale": 0.3,
-              "lr_final_fraction": 0.1, "action_noise": 0.1}
+              "lr_final_fraction": 0.1, "action_noise": 0.1, "remat": False}
 
 
 def shac_config(spec: StudySpec) -> agents.SHACConfig:
@@ -113,10 +116,11 @@ def training_env(spec: StudySpec):
 
 
 def train_params(spec: StudySpec, agent: AgentSpec):
-    """EnvParams of an agent's training episodes (its start, cues, heading spread)."""
+    """EnvParams of an agent's training episodes (its start, cues, heading
+    spread; for SHAC, which differentiates them, each RK4 step checkpointed)."""
     spread = spec.train_heading_spread_deg * np.pi / 180.0
     return eval_params(agent.train_start, agent.cues).replace(
-        start_heading_spread=spread).validate()
+        start_heading_spread=spread, remat=spec.learner == "shac").validate()
 
 
 def agent_keys(spec: StudySpec, n: int) -> jax.Array:
