@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import chex
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -197,6 +198,12 @@ def replay_add(replay: Replay, step: ReplayStep) -> Replay:
     if (replay.critic_obs is None) != (step.critic_obs is None):
         raise ValueError("replay_add: critic observations are required exactly "
                          "when the replay holds them")
+    row = replay.obs[0]
+    chex.assert_equal_shape([row, step.obs, step.final_obs, step.next_obs],
+                            custom_message="replay_add: observations shaped as "
+                            "the replay's rows")
+    chex.assert_equal_shape([replay.action[0], step.action],
+                            custom_message="replay_add: one action")
     n = replay.count
     i, ahead = n % replay.slots, (n + 1) % replay.slots
     flags = (step.terminated.astype(jnp.uint8) * TERMINATED
