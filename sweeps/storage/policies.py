@@ -21,7 +21,13 @@ from sweeps.errors import UsageError
 from sweeps.spec import AgentSpec, StudySpec, policy_env
 from sweeps.storage.atomic import atomic_write_text, collective_path
 from sweeps.storage.rundir import read_json
-from sweeps.storage.schema import AGENT_TABLE, AgentTable, read_agent_table
+from sweeps.storage.schema import (
+    AGENT_TABLE,
+    AGENTS,
+    POLICY,
+    AgentTable,
+    read_agent_table,
+)
 
 META = AGENT_TABLE
 
@@ -45,7 +51,17 @@ def save_policies(path: Path, state, spec: StudySpec, table: list[AgentSpec],
             ckptr.save(tmp.absolute() / "policy", agents.policy_of(state))
             ckptr.wait_until_finished()
         if is_main():
+            _without_machine_path(tmp / POLICY)
             atomic_write_text(tmp / META, meta.to_json())
+
+
+def _without_machine_path(policy: Path) -> None:
+    """orbax's commit_success.txt names the absolute temporary folder it wrote;
+    a run folder is committed, so it names the folder relative to the run."""
+    marker = policy / "commit_success.txt"
+    if marker.is_file():
+        atomic_write_text(marker, f"Checkpoint commit was successful to "
+                                  f"{AGENTS}/{POLICY}")
 
 
 def read_selection(path: Path) -> dict | None:
