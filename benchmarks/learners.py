@@ -39,18 +39,22 @@ def _args() -> argparse.Namespace:
     p.add_argument("--seeds", type=int, default=8)
     p.add_argument("--td3-steps", type=int, default=35_000)
     p.add_argument("--shac-steps", type=int, default=65_536)
+    p.add_argument("--update-every", type=int, nargs="+", default=[None],
+                   help="TD3's env steps per update, one run each (default: the "
+                        "paper preset's)")
     p.add_argument("--devices", type=int, default=2)
     p.add_argument("--json", help="also write every measurement to this file")
     return p.parse_args()
 
 
-def study_spec(cues: str, learner: str, seeds: int, steps: int):
+def study_spec(cues: str, learner: str, seeds: int, steps: int,
+               update_every: int | None = None):
     """The spec glider-sweep train builds for these options."""
     from sweeps.cli.train import train_spec
 
     return train_spec(argparse.Namespace(
         cues=cues.replace("+", ","), seeds=seeds, steps=steps, train_start=None,
-        critic=None, air=None, update_every=None, memory_frames=None,
+        critic=None, air=None, update_every=update_every, memory_frames=None,
         train_heading_spread_deg=None, learner=learner, snapshot=None))
 
 
@@ -127,7 +131,7 @@ def _gradient_stats(metrics) -> dict:
             "nonfinite_windows": float(np.sum(m["nonfinite_windows"]))}
 
 
-def run(cues: str, learner: str, args, mesh) -> dict:
+def run(cues: str, learner: str, args, mesh, update_every=None) -> dict:
     """Train one (cue set, learner) batch in chunks, flying it after each."""
     import jax
     import numpy as np
@@ -136,7 +140,7 @@ def run(cues: str, learner: str, args, mesh) -> dict:
     from glider_jax.sharding import shard_batch
 
     steps = args.shac_steps if learner == "shac" else args.td3_steps
-    spec = study_spec(cues, learner, args.seeds, steps)
+    spec = study_spec(cues, learner, args.seeds, steps, update_every)
     cfg, params, keys, init, chunk, n = _compiled(spec, mesh)
     params = shard_batch(params, mesh)
     t0 = time.perf_counter()
@@ -153,8 +157,14 @@ def run(cues: str, learner: str, args, mesh) -> dict:
                "mean_R_per_seed": per_seed, **_gradient_stats(metrics)}
         rows.append(row)
         print(f"  {learner:4s} {cues:8s} {_progress(row)}", flush=True)
-    return {"cues": cues, "learner": learner, "config": cfg.to_dict(),
+    return {"cues": cues, "learner": _label(learner, cfg), "config": cfg.to_dict(),
             "rows": rows}
+
+
+def _label(learner: str, cfg) -> str:
+    """The learner's name, with TD3's update interval (td3/u2)."""
+    every = getattr(cfg, "update_every", None)
+    return f"{learner}/u{every}" if every is not None else learner
 
 
 def time_to_bar(result: dict, bar: float) -> tuple[float, int] | None:
@@ -204,7 +214,8 @@ def main() -> None:
     results = []
     for cues in args.cue_sets:
         for learner in args.learners:
-            results.append(run(cues, learner, args, mesh))
+            for every in (args.update_every if learner == "td3" else [None]):
+                results.append(run(cues, learner, args, mesh, every))
             if args.json:
                 with open(args.json, "w") as f:
                     json.dump({"args": vars(args), "results": results}, f, indent=1)

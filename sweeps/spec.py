@@ -163,9 +163,13 @@ class StudySpec:
     total_steps: int = 35_000
     chunk_steps: int = 5_000
     #: The paper's 3 S0 seeds kept an all-cue agent above 6,400 J/kg for 79 %
-    #: of the seed triples measured, 7 for 99 % (docs/study.md).
-    s0_seeds: int = 7
-    s4_seeds: int = 3
+    #: of the seed triples measured, 7 for 99 % (docs/study.md); 6 make the
+    #: batch 168 agents, an even split over 2, 4 or 8 devices.
+    s0_seeds: int = 6
+    #: Seeds per S4 combination and training start: the paper's 3 left 7 of S4's
+    #: 8 adjacent ranks inside each other's intervals (docs/study.md, S4); 6
+    #: give each set 18 agents, and the preset trains in under an hour on 2 cores.
+    s4_seeds: int = 6
     hidden: tuple[int, ...] = (64, 64)
     log_interval: int = 1000
     seed: int = 0
@@ -193,10 +197,10 @@ class StudySpec:
     #: sweeps.stages.train.real_air_env). Validation and evaluation flights fly
     #: the paper's air either way.
     air: str = "paper"
-    #: Env steps per critic update (agents.TD3Config.update_every; 2 is the
-    #: paper's 2 s update interval) and replay transitions kept per agent (a
-    #: buffer of total_steps holds every transition, as 100k does for the paper
-    #: preset, in a third of the memory).
+    #: Env steps per critic update (agents.TD3Config.update_every), one for
+    #: every preset: 1 (the paper updates every 2 s; at the same wall time 1 s
+    #: is ahead for tau + V_w, agents/README.md, One learner), and replay
+    #: transitions kept per agent (the replay holds min(buffer_size, total_steps)).
     update_every: int = 1
     buffer_size: int = 100_000
     #: The results' name of the retrained agents: "S4" (the paper's study) or
@@ -315,20 +319,20 @@ _TEST: dict[str, object] = {
 
 #: The paper study's presets, by --preset; the first is the default.
 PRESETS: dict[str, StudySpec] = {
-    # The paper's scale, 9 combos x 3 starts x 3 seeds and 7 S0 seeds, 88 agents,
-    # an even split over 2, 4 or 8 devices: StudySpec's defaults, see README.
+    # The paper's study with seeds enough to rank it: 9 combos x 3 starts x 6
+    # seeds and 6 S0 seeds, 168 agents: StudySpec's defaults, see README.
     "paper": StudySpec(),
     # A preview in under 10 minutes: 3 all-cue agents and the paper's top three
     # S4 cue sets (3 seeds each, one training start), trained long enough to soar
     # (12 agents: an even split over 2 or 4 devices).
     "quick": dataclasses.replace(
-        StudySpec(), preset="quick", total_steps=20_000, s0_seeds=3,
+        StudySpec(), preset="quick", total_steps=20_000, s0_seeds=3, s4_seeds=3,
         s4_combos=(("tau", "V_w"), ("tau", "a_w"), ("tau",)), **_PREVIEW),
-    # The paper's 88 agents trained in real air (issue 23; docs/real-air-run):
-    # the paper's 2 s update interval (half the update cost of a 2.1x dearer
-    # env step) and the last snapshot kept.
+    # The paper's first scale, 88 agents (7 S0 seeds, 3 per S4 combination and
+    # start), trained in real air (issue 23; docs/real-air-run), the last
+    # snapshot kept.
     "real-air": dataclasses.replace(
-        StudySpec(), preset="real-air", air="real", update_every=2,
+        StudySpec(), preset="real-air", air="real", s0_seeds=7, s4_seeds=3,
         snapshot="last"),
     # For the end-to-end tests: a handful of agents, a few chunks.
     "tiny": dataclasses.replace(
@@ -339,17 +343,13 @@ PRESETS: dict[str, StudySpec] = {
 
 FULL_STEPS = 30_000
 #: The full combinatorial study (B1, glider-sweep full): the 91 cue sets of
-#: full_cue_sets() from S4's three training starts x 3 seeds (819 agents), the
-#: paper's 2 s update interval (update_every 2: the cost of a step's updates
-#: halves; tau + V_w's 8 seeds score as high, agents/README.md) and a buffer
-#: that holds every transition. Keyed by --preset; saved as "full", "full-quick"
-#: and "full-tiny". Its actors have no memory (memory_frames 0) and validate
-#: along 8 headings: docs/full-run was trained before StudySpec.memory_frames and
-#: validation_headings, and this keeps it reproducible.
+#: full_cue_sets() from S4's three training starts x 3 seeds (819 agents) with
+#: the study's learner (StudySpec's: privileged critic, two past frames, an
+#: update each step, 16 validation headings), 30,000 steps each. Keyed by
+#: --preset; saved as "full", "full-quick" and "full-tiny".
 _FULL = dataclasses.replace(
-    StudySpec(), preset="full", total_steps=FULL_STEPS, s0_seeds=0,
-    s4_combos=full_cue_sets(), update_every=2, buffer_size=FULL_STEPS, group="B1",
-    memory_frames=0, validation_headings=8)
+    StudySpec(), preset="full", total_steps=FULL_STEPS, s0_seeds=0, s4_seeds=3,
+    s4_combos=full_cue_sets(), buffer_size=FULL_STEPS, group="B1")
 #: B1's presets, by --preset; the first is the default.
 FULL_PRESETS: dict[str, StudySpec] = {
     "full": _FULL,

@@ -17,12 +17,13 @@ from sweeps.stages.train import REAL_AIR_MODES, td3_config, training_env
 
 
 def test_the_real_air_preset_is_the_paper_study_in_real_air():
-    """Only the air, the update interval and the snapshot rule differ from the
-    paper preset: the same 88 agents, starts, budget and learner."""
+    """Only the air, the snapshot rule and the seeds differ from the paper
+    preset: the same starts, budget and learner (an update each step included),
+    and the paper's first 88 agents (7 S0 seeds, 3 per S4 combination and start)."""
     paper, real = PRESETS["paper"].to_dict(), PRESETS["real-air"].to_dict()
     differ = {k for k in paper if paper[k] != real[k]}
-    assert differ == {"preset", "air", "update_every", "snapshot"}
-    assert (real["air"], real["update_every"], real["snapshot"]) == ("real", 2,
+    assert differ == {"preset", "air", "snapshot", "s0_seeds", "s4_seeds"}
+    assert (real["air"], real["update_every"], real["snapshot"]) == ("real", 1,
                                                                       "last")
     assert len(PRESETS["real-air"].agents()) == 88
 
@@ -51,7 +52,7 @@ def test_real_air_training_env_shows_the_critic_the_air_and_td3_keeps_the_memory
     extra = sum(size for size, _ in AIR_EXTRAS.values())
     assert (env.critic_observation_space(p).shape[0]
             == flight.critic_observation_space(p).shape[0] + extra)
-    assert config.update_every == 2
+    assert config.update_every == 1  # the study's one learner
     # SHAC still trains on CueMemory's window
     shac = training_env(dataclasses.replace(spec, learner="shac"))
     assert isinstance(shac.inner.inner, CueMemory) and shac.inner.inner.frames == 2
@@ -67,10 +68,10 @@ def _train_args(**given) -> argparse.Namespace:
 
 def test_train_in_real_air_takes_the_real_air_presets_settings_unless_given():
     spec = train_spec(_train_args(air="real"))
-    assert (spec.air, spec.update_every, spec.snapshot) == ("real", 2, "last")
+    assert (spec.air, spec.update_every, spec.snapshot) == ("real", 1, "last")
     assert spec.total_steps == PRESETS["real-air"].total_steps
-    spec = train_spec(_train_args(air="real", update_every=1, snapshot="best"))
-    assert (spec.update_every, spec.snapshot) == (1, "best")
+    spec = train_spec(_train_args(air="real", update_every=2, snapshot="best"))
+    assert (spec.update_every, spec.snapshot) == (2, "best")
     assert train_spec(_train_args()).snapshot == "best"  # paper air as before
 
 

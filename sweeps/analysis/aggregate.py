@@ -7,10 +7,12 @@ from collections import defaultdict
 import numpy as np
 
 from glider_jax import CUE_NAMES
+from sweeps.analysis import claims
 from sweeps.analysis.intervals import (
     BOOTSTRAP_SEED,
     group_seed,
     mean_interval,
+    rank_probabilities,
     ranked_intervals,
 )
 from sweeps.spec import EVAL_STARTS, cue_label, s3_pairs
@@ -110,15 +112,35 @@ def agent_means(rows: list[dict], stage: str) -> dict[int, tuple[dict, float]]:
     return {a: (row, float(np.mean(rs))) for a, (row, rs) in sorted(by.items())}
 
 
+def s4_agent_values(rows: list[dict]) -> dict[str, np.ndarray]:
+    """Per S4 combo: each of its agents' (seeds x training starts) mean R over
+    the starts it flew, J/kg."""
+    values: dict[str, list[float]] = defaultdict(list)
+    for row, mean in agent_means(rows, "S4").values():
+        values[row["cues_live"]].append(mean)
+    return {k: np.array(v) for k, v in values.items()}
+
+
 def s4_intervals(rows: list[dict]) -> list[dict]:
     """S4's combos ranked by the mean over all their agents (seeds x training
     starts) of each agent's mean R over the starts, with 95 % bootstrap intervals
     (analysis.intervals) and whether each is separated from the next rank."""
-    values: dict[str, list[float]] = defaultdict(list)
-    for row, mean in agent_means(rows, "S4").values():
-        values[row["cues_live"]].append(mean)
-    return ranked_intervals({k: np.array(v) for k, v in values.items()},
-                            INTERVAL_SEED)
+    return ranked_intervals(s4_agent_values(rows), INTERVAL_SEED)
+
+
+def s4_evidence(rows: list[dict], masking: dict) -> dict:
+    """S4's P(rank) per combo (rank 1 first), its adjacent pairs with the agents
+    each would need to separate, and the paper's S1, S2 and S4 claims put to the
+    bootstrap (analysis.claims)."""
+    values = s4_agent_values(rows)
+    if not values:
+        return {}
+    ranked = ranked_intervals(values, INTERVAL_SEED)
+    probs = rank_probabilities(values, INTERVAL_SEED)
+    return {"p_rank": {k: v.tolist() for k, v in probs.items()},
+            "adjacent": claims.adjacent_pairs(ranked, values),
+            "claims": (claims.s4_claims(values, INTERVAL_SEED)
+                       + claims.masking_claims(masking, INTERVAL_SEED))}
 
 
 def masking_by_seed(rows: list[dict]) -> dict[str, dict]:
@@ -154,15 +176,17 @@ def summaries(rows: list[dict]) -> dict:
     kept = [r for r in rows if r["stage"] not in MASKING_STAGES or r["agent"] == best]
     pairs = s3_pairs_table(kept)
     groups = s4_groups(rows)
+    masking = masking_by_seed(rows)
     return {
         "baseline_all_live": baseline,
         "classical_pilot": _per_start_R(rows, lambda r: r["stage"] == "B3"),
         "s1_missing": s1_missing(kept, baseline),
         "s2_single": s2_single(kept),
         "s3_pairs": pairs,
-        "masking_by_seed": masking_by_seed(rows),
+        "masking_by_seed": masking,
         "s0_seed_means": {a: m for a, (_, m) in agent_means(rows, "S0").items()},
         "s4_intervals": s4_intervals(rows),
+        "s4_evidence": s4_evidence(rows, masking),
         "table5": table5(pairs, baseline),
         "s4_groups": {f"{k[0]}@{k[1][0]:g},{k[1][1]:g}": v
                       for k, v in groups.items()},

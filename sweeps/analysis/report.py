@@ -9,6 +9,7 @@ import numpy as np
 from sweeps.analysis import aggregate
 from sweeps.analysis import paper_numbers as paper
 from sweeps.analysis.provenance import provenance_lines
+from sweeps.analysis.s4_report import s4_evidence_lines
 from sweeps.spec import EVAL_STARTS, PRESETS, StudySpec, eval_start_index
 from sweeps.stages.select import EVAL_MARGIN_DEG
 from sweeps.storage.atomic import atomic_write_text
@@ -396,6 +397,7 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
         "'Best seeds' is the paper's figure: per training start the seed with the "
         "highest validation R, then the mean over the training starts.", "",
         *_s4_table(summary, optimum), "",
+        *s4_evidence_lines(summary),
     ]
     lines += ["", "## Yardsticks: the optimum (B2) and a classical pilot (B3)", "",
               "R in J/kg per evaluation start; fraction = R / optimum at that "
