@@ -347,20 +347,13 @@ class SoaringEnv:
     def step(self, key, state: EnvState, action, params: EnvParams | None = None):
         """One agent step; resets when the episode ends (gymnax auto-reset)."""
         params = self.default_params if params is None else params
-        key_step, key_reset = jax.random.split(key)
-        obs, new_state, reward, terminated, truncated, info = self.step_env(
-            key_step, state, action, params
-        )
-        obs_reset, state_reset = self.reset(key_reset, params)
-        done = terminated | truncated
-        info = dict(info, final_observation=obs, terminated=terminated,
-                    truncated=truncated,
-                    final_critic_observation=self._critic_obs(
-                        params, new_state, info["cues_si"]))
-        state_out = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_reset,
-                                 new_state)
-        obs_out = jnp.where(done, obs_reset, obs)
-        return obs_out, state_out, reward, terminated, truncated, info
+        return auto_reset_step(self, key, state, action, params)
+
+    def final_critic_observation(self, params: EnvParams, state: EnvState,
+                                 info: dict) -> jax.Array:
+        """critic_observation of the state a step reached, from the cues the
+        step already computed (info["cues_si"])."""
+        return self._critic_obs(params, state, info["cues_si"])
 
     @staticmethod
     def is_terminal(params: EnvParams, cues: jax.Array, flight: FlightState):
@@ -384,20 +377,30 @@ class SoaringEnv:
         }
 
 
-def auto_reset_step(env, key: jax.Array, state, action, params):
-    """gymnax's auto-resetting ``step`` of a wrapper env from its ``step_env``
-    and ``reset``: at the episode's end the reset's observation and state, with
-    the pre-reset observation (and critic observation, when ``env`` has
-    ``critic_observation``) in info["final_observation"] and
-    info["final_critic_observation"]."""
+def auto_reset_step(env, key: jax.Array, state, action, params, reset=None):
+    """gymnax's auto-resetting ``step``, the one every env here uses, from
+    ``env.step_env`` and a reset: at the episode's end the reset's observation
+    and state, with the pre-reset observation in info["final_observation"]
+    and, for an env with a privileged critic, its critic observation in
+    info["final_critic_observation"] (``env.final_critic_observation(params,
+    state, info)`` where the env has it, else ``env.critic_observation(params,
+    state)``). ``reset(key, state_reached) -> (obs, state)`` defaults to
+    ``env.reset(key, params)``; an env whose reset depends on the state it
+    leaves (RealAirEnv's difficulty counter) passes its own."""
     key_step, key_reset = jax.random.split(key)
     obs, new_state, reward, terminated, truncated, info = env.step_env(
         key_step, state, action, params)
-    obs_reset, state_reset = env.reset(key_reset, params)
+    if reset is None:
+        obs_reset, state_reset = env.reset(key_reset, params)
+    else:
+        obs_reset, state_reset = reset(key_reset, new_state)
     done = terminated | truncated
     info = dict(info, final_observation=obs, terminated=terminated,
                 truncated=truncated)
-    if hasattr(env, "critic_observation"):
+    if hasattr(env, "final_critic_observation"):
+        info["final_critic_observation"] = env.final_critic_observation(
+            params, new_state, info)
+    elif hasattr(env, "critic_observation"):
         info["final_critic_observation"] = env.critic_observation(params, new_state)
     state_out = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_reset,
                              new_state)

@@ -46,7 +46,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from glider_jax.allen import AllenUpdraft, allen_scales
-from glider_jax.env import Box
+from glider_jax.env import Box, auto_reset_step
 from glider_jax.env_params import EnvParams
 from glider_jax.thermals import GAUSSIAN_MAX_SLOPE, GEDEON_MAX_SLOPE, ThermalField
 from glider_jax.turbulence import von_karman_turbulence
@@ -444,19 +444,9 @@ class RealAirEnv:
         """One step; at the episode's end a reset into new air, drawn at the
         difficulty of the env's step count (the count carries over)."""
         params = self.default_params if params is None else params
-        key_step, key_reset = jax.random.split(key)
-        obs, new_state, reward, terminated, truncated, info = self.step_env(
-            key_step, state, action, params)
-        obs_reset, state_reset = self._reset_at(key_reset, params, new_state.count)
-        done = terminated | truncated
-        info = dict(info, final_observation=obs, terminated=terminated,
-                    truncated=truncated,
-                    final_critic_observation=self.critic_observation(params,
-                                                                     new_state))
-        state_out = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_reset,
-                                 new_state)
-        return (jnp.where(done, obs_reset, obs), state_out, reward, terminated,
-                truncated, info)
+        return auto_reset_step(
+            self, key, state, action, params,
+            reset=lambda k, reached: self._reset_at(k, params, reached.count))
 
 
 __all__ = ["AIR_EXTRAS", "KINDS", "RECORD_FIELDS", "AirDraw", "DrawnRealAir",
