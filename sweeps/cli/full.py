@@ -44,11 +44,13 @@ def cmd_full(args: argparse.Namespace) -> None:
 
     spec = full_spec(args)
     if args.resume is not None:
-        run = RunDir.open(args.resume, COMMAND, spec.to_dict())
+        run = RunDir.open(args.resume, COMMAND, spec.to_dict(),
+                          allow_dirty=args.allow_dirty)
     else:
         out = args.out or Path("runs") / (
             f"{spec.preset}-{time.strftime('%Y%m%d-%H%M%S')}")
-        run = RunDir.create(out, COMMAND, spec.to_dict())
+        run = RunDir.create(out, COMMAND, spec.to_dict(),
+                            allow_dirty=args.allow_dirty)
     if is_main():
         print(f"run folder: {run.path}", file=sys.stderr)
     run_full(run, spec)

@@ -79,6 +79,10 @@ def where(default_out: str) -> OptionGroup:
         group.add_argument("--resume", type=Path, metavar="RUN_DIR",
                            help="continue this run folder (default: none, start a "
                                 "new run)")
+        parser.add_argument("--allow-dirty", action="store_true",
+                            help="write a folder under docs/ from uncommitted "
+                                 "code, refused without it; the manifest records "
+                                 "it with the changes' sha256 (default: False)")
     return add
 
 

@@ -54,10 +54,11 @@ def cmd_paper(args: argparse.Namespace) -> None:
     spec = _spec(args)
     command = "paper"
     if args.resume is not None:
-        run = RunDir.open(args.resume, command, spec.to_dict())
+        run = RunDir.open(args.resume, command, spec.to_dict(),
+                          allow_dirty=args.allow_dirty)
     else:
         run = RunDir.create(args.out or _default_out(spec.preset), command,
-                            spec.to_dict())
+                            spec.to_dict(), allow_dirty=args.allow_dirty)
     if is_main():
         print(f"run folder: {run.path}", file=sys.stderr)
     run_paper(run, spec)

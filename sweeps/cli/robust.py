@@ -46,11 +46,19 @@ def parse_conditions(text: str) -> tuple[str, ...]:
     return ("paper",) + tuple(n for n in names if n != "paper")
 
 
+def _portable(path: Path) -> str:
+    """``path`` as the manifest keeps it: relative to the working folder where
+    it lies inside it (no machine path in a committed run), else absolute."""
+    full, here = path.resolve(), Path.cwd().resolve()
+    return str(full.relative_to(here)) if full.is_relative_to(here) else str(full)
+
+
 def cmd_robust(args: argparse.Namespace) -> None:
     """Fly every condition into a new folder (--out) or continue one (--resume)."""
     if args.resume is not None:
         spec = RunDir.spec_of(args.resume) or {}
-        run = RunDir.open(args.resume, COMMAND, spec)
+        run = RunDir.open(args.resume, COMMAND, spec,
+                          allow_dirty=args.allow_dirty)
     else:
         if args.run is None or args.out is None:
             raise UsageError("RUN_DIR and --out DIR are required for a new folder "
@@ -60,19 +68,19 @@ def cmd_robust(args: argparse.Namespace) -> None:
         own = [n for n in (args.own_optimum or "").split(",") if n.strip()]
         if own:
             parse_conditions(",".join(own))  # refuses unknown names
-        spec = {"preset": COMMAND, "run": str(args.run.resolve()),
+        spec = {"preset": COMMAND, "run": _portable(args.run),
                 "conditions": list(parse_conditions(args.conditions)),
                 "own_optimum": [n.strip() for n in own],
                 "restarts": args.restarts, "iterations": args.iterations,
                 "fine_iterations": args.fine_iterations, "seed": 0,
                 "optimum_from": (None if args.optimum_from is None
-                                 else str(args.optimum_from.resolve()))}
+                                 else _portable(args.optimum_from))}
         if spec["optimum_from"] is not None:
             _check_optimum_from(Path(spec["optimum_from"]),
                                 [n for n in spec["conditions"] if n not in own])
         beside = None if args.beside is None else _beside(args.beside,
                                                           spec["conditions"])
-        run = RunDir.create(args.out, COMMAND, spec)
+        run = RunDir.create(args.out, COMMAND, spec, allow_dirty=args.allow_dirty)
         run.manifest.built_on = robust_built_on(spec)
         if beside is not None and is_main():
             write_json(run.path / BESIDE, beside)

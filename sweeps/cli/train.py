@@ -129,7 +129,8 @@ def cmd_train(args: argparse.Namespace) -> None:
     """Train one cue set's agents into a new folder (--out) or continue one."""
     if args.resume is not None:
         spec = _resumed_spec(args)
-        run = RunDir.open(args.resume, COMMAND, spec.to_dict())
+        run = RunDir.open(args.resume, COMMAND, spec.to_dict(),
+                          allow_dirty=args.allow_dirty)
     else:
         if args.cues is None:
             raise UsageError("--cues is required for a new run; allowed: 'all' or "
@@ -137,7 +138,8 @@ def cmd_train(args: argparse.Namespace) -> None:
         spec = train_spec(args)
         out = args.out or Path("runs") / (
             f"train-{cue_label(spec.s4_combos[0])}-{time.strftime('%Y%m%d-%H%M%S')}")
-        run = RunDir.create(out, COMMAND, spec.to_dict())
+        run = RunDir.create(out, COMMAND, spec.to_dict(),
+                            allow_dirty=args.allow_dirty)
     if is_main():
         print(f"run folder: {run.path}", file=sys.stderr)
     kept = run_train(run, spec)

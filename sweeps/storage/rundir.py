@@ -6,6 +6,7 @@ what its unfinished stages produce.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import platform
 import subprocess
@@ -74,6 +75,47 @@ def git_dirty() -> bool | None:
     return None if out is None else bool(out)
 
 
+def dirty_diff_hash() -> str | None:
+    """sha256 (hex) of the code's uncommitted changes: ``git diff HEAD`` of
+    CODE_PATHS, then each untracked file's path and bytes; None without git."""
+    root = _git("rev-parse", "--show-toplevel")
+    diff = _git("-C", root, "diff", "HEAD", "--", *CODE_PATHS) if root else None
+    if diff is None:
+        return None
+    digest = hashlib.sha256(diff.encode())
+    untracked = _git("-C", root, "ls-files", "--others", "--exclude-standard",
+                     "--", *CODE_PATHS) or ""
+    for name in sorted(untracked.split()):
+        digest.update(name.encode())
+        digest.update((Path(root) / name).read_bytes())
+    return digest.hexdigest()
+
+
+def _under_docs(path: Path) -> bool:
+    """Whether ``path`` lies in the repository's docs/ (a committed run's home)."""
+    root = _git("rev-parse", "--show-toplevel")
+    return root is not None and Path(path).resolve().is_relative_to(
+        Path(root).resolve() / "docs")
+
+
+def provenance(path: Path, allow_dirty: bool) -> dict[str, Any]:
+    """The manifest's provenance fields for a command about to write ``path``:
+    a folder under docs/ is refused (UsageError) while the code has uncommitted
+    changes, unless ``allow_dirty``, which the manifest records with the hash
+    of those changes (dirty_diff_hash)."""
+    dirty = git_dirty()
+    if dirty and not allow_dirty and _under_docs(path):
+        raise UsageError(
+            f"{path} is under docs/ and the code (glider_jax, agents, pilots, "
+            "sweeps, pyproject.toml) has uncommitted changes; allowed: a clean, "
+            "committed tree, or --allow-dirty (the manifest then records it and "
+            "the changes' sha256)")
+    if dirty and allow_dirty:
+        return {"git_dirty": True, "allow_dirty": True,
+                "dirty_diff_sha256": dirty_diff_hash()}
+    return {"git_dirty": dirty}
+
+
 def code_revision() -> str:
     """The commit that runs now, with '+dirty' for a tree that differs from it."""
     return git_revision() + ("+dirty" if git_dirty() else "")
@@ -98,17 +140,21 @@ class RunDir:
         self.manifest = manifest
 
     @classmethod
-    def create(cls, path: Path, command: str, spec: dict[str, Any]) -> RunDir:
+    def create(cls, path: Path, command: str, spec: dict[str, Any],
+               allow_dirty: bool = False) -> RunDir:
+        """A new run folder; refused where it exists, or where it is under docs/
+        and the code is uncommitted without ``allow_dirty`` (provenance)."""
         if path.exists():
             raise UsageError(f"output folder {path} already exists; choose a new "
                              "--out, or continue it with --resume")
+        origin = provenance(path, allow_dirty)
         sync(f"run folder {path}: checked")  # every process looked before any made it
         if is_main():
             path.mkdir(parents=True)
         lock.hold(path)  # one command at a time in a folder (sweeps.storage.lock)
         manifest = Manifest(command=command, spec=spec, versions=versions(),
-                            git_revision=git_revision(), git_dirty=git_dirty(),
-                            created=time.time())
+                            git_revision=git_revision(), created=time.time(),
+                            **origin)
         run = cls(path, manifest)
         run.save()
         sync(f"run folder {path}: made")
@@ -149,8 +195,12 @@ class RunDir:
         return cls._read(path).spec
 
     @classmethod
-    def open(cls, path: Path, command: str, spec: dict[str, Any]) -> RunDir:
+    def open(cls, path: Path, command: str, spec: dict[str, Any],
+             allow_dirty: bool = False) -> RunDir:
+        """An existing run folder to continue, with the same command and spec;
+        provenance as for create (a dirty resume is recorded the same way)."""
         manifest = cls._read(path)
+        origin = provenance(path, allow_dirty)
         same_spec = manifest.spec == json.loads(json.dumps(spec))
         if manifest.command != command or not same_spec:
             raise UsageError(
@@ -159,6 +209,9 @@ class RunDir:
                 "same command and preset")
         lock.hold(path)  # refuses a folder another command is writing, first
         sync(f"run folder {path}: read")  # by every process, before 0 writes to it
+        if origin.get("allow_dirty"):
+            manifest.allow_dirty = True
+            manifest.dirty_diff_sha256 = origin["dirty_diff_sha256"]
         return cls(path, manifest)
 
     def save(self) -> None:

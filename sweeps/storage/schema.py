@@ -149,7 +149,10 @@ class Manifest:
     schema 1); ``stage_commits``: per finished stage the commit that ran it
     (``"+dirty"`` appended for a dirty tree); ``built_on``: what this run took
     from other runs (e.g. {"optimum": "docs/robust-run"}); ``devices``: the
-    devices it computed on (None: it computed nothing, or schema 1).
+    devices it computed on (None: it computed nothing, or schema 1);
+    ``allow_dirty``: the command was given --allow-dirty on a dirty tree, and
+    ``dirty_diff_sha256`` is the hash of the uncommitted changes it ran with
+    (sweeps.storage.rundir.provenance).
     """
 
     command: str
@@ -164,6 +167,8 @@ class Manifest:
     devices: list | None = None
     processes: int | None = None
     built_on: dict = field(default_factory=dict)
+    allow_dirty: bool = False
+    dirty_diff_sha256: str | None = None
     schema_version: int = SCHEMA_VERSION
 
     @classmethod
