@@ -9,6 +9,11 @@ the env state; ``extras`` is a dict of per-step arrays it wants recorded (may be
 empty). Episodes use ``env.step_env`` (no auto-reset): once terminated or
 truncated, the env state, observation and pilot state stay frozen, the rest of
 the steps are marked invalid and add nothing to the return.
+
+A step of the episode that reaches a NaN anywhere in the env state, or a
+non-finite observation or reward, is flagged (``Flight.nonfinite``, the
+record's ``nonfinite``): an env may end such an episode as if it crashed
+(SoaringEnv does), and the flag is how a caller tells the two apart.
 """
 
 from __future__ import annotations
@@ -29,13 +34,15 @@ Pilot = Callable[[Any, jax.Array, Any, jax.Array], tuple[jax.Array, Any, dict]]
 @struct.dataclass
 class Flight:
     """The carry of a rollout: env state, observation, pilot state, the return so
-    far (summed in ``ret``'s dtype) and whether the episode still runs."""
+    far (summed in ``ret``'s dtype), whether the episode still runs and whether
+    one of its steps met a non-finite state (module docstring)."""
 
     env_state: Any
     obs: jax.Array
     pilot_state: Any
     ret: jax.Array
     alive: jax.Array
+    nonfinite: jax.Array
 
 
 def start(env: Env, env_params: Any, key: jax.Array, pilot_state: Any = None,
@@ -43,7 +50,19 @@ def start(env: Env, env_params: Any, key: jax.Array, pilot_state: Any = None,
     """Reset the env with ``key``; a fresh Flight carrying ``pilot_state``."""
     obs, env_state = env.reset(key, env_params)
     return Flight(env_state=env_state, obs=obs, pilot_state=pilot_state,
-                  ret=jnp.zeros((), return_dtype), alive=jnp.ones((), bool))
+                  ret=jnp.zeros((), return_dtype), alive=jnp.ones((), bool),
+                  nonfinite=jnp.zeros((), bool))
+
+
+def met_nonfinite(env_state: Any, obs: jax.Array, reward: jax.Array) -> jax.Array:
+    """Whether a step's outcome is broken: a NaN in any float leaf of the env
+    state (an inf may be a setting, e.g. an unbounded area), or a non-finite
+    observation or reward."""
+    floats = [x for x in jax.tree.leaves(env_state)
+              if jnp.issubdtype(jnp.result_type(x), jnp.inexact)]
+    nan = [jnp.any(jnp.isnan(x)) for x in floats]
+    return (jnp.any(jnp.stack(nan)) if nan else jnp.zeros((), bool)) | ~(
+        jnp.all(jnp.isfinite(obs)) & jnp.isfinite(reward))
 
 
 def act_and_step(env: Env, env_params: Any, pilot: Pilot, flight: Flight,
@@ -52,7 +71,8 @@ def act_and_step(env: Env, env_params: Any, pilot: Pilot, flight: Flight,
 
     The record: obs (before the action), action (env units), reward (as the env
     returns it), info, valid (the step belongs to the episode), terminated and
-    truncated (of this step, False outside the episode), extras (the pilot's).
+    truncated (of this step, False outside the episode), nonfinite (this step
+    of the episode met a non-finite state), extras (the pilot's).
     """
     action, pilot_state, extras = pilot(flight.pilot_state, flight.obs,
                                         flight.env_state, key)
@@ -64,6 +84,7 @@ def act_and_step(env: Env, env_params: Any, pilot: Pilot, flight: Flight,
     chex.assert_equal_shape([obs, flight.obs], custom_message=(
         "step_env's obs must have the shape of reset's"))
     alive = flight.alive
+    broken = alive & met_nonfinite(env_state, obs, reward)
 
     def keep(new, old):
         return jnp.where(alive, new, old)
@@ -73,10 +94,10 @@ def act_and_step(env: Env, env_params: Any, pilot: Pilot, flight: Flight,
         obs=keep(obs, flight.obs),
         pilot_state=jax.tree.map(keep, pilot_state, flight.pilot_state),
         ret=flight.ret + jnp.where(alive, reward, 0.0).astype(flight.ret.dtype),
-        alive=alive & ~(term | trunc))
+        alive=alive & ~(term | trunc), nonfinite=flight.nonfinite | broken)
     record = {"obs": flight.obs, "action": action, "reward": reward, "info": info,
               "valid": alive, "terminated": term & alive,
-              "truncated": trunc & alive, "extras": extras}
+              "truncated": trunc & alive, "nonfinite": broken, "extras": extras}
     return new, record
 
 

@@ -66,9 +66,11 @@ def rollout_one(policy: Policy, env: Env, params: Any, key: jax.Array,
                 max_steps: int | None = None, trajectory: bool = False):
     """One episode with env.step_env until terminated or truncated.
 
-    Returns (return float32, trajectory or None). trajectory (needs max_steps):
-    per step obs (before the action), action (env units), reward (float32), info,
-    valid (the step belongs to the episode), terminated, truncated; arrays of
+    Returns (return float32, nonfinite, trajectory or None): nonfinite, whether
+    the episode met a non-finite state (agents.acting: its return then counts
+    the steps before it). trajectory (needs max_steps): per step obs (before
+    the action), action (env units), reward (float32), info, valid (the step
+    belongs to the episode), terminated, truncated, nonfinite; arrays of
     leading size max_steps. Without trajectory and max_steps, loops until the
     episode ends.
     """
@@ -78,9 +80,10 @@ def rollout_one(policy: Policy, env: Env, params: Any, key: jax.Array,
     if trajectory:
         flight, rec = acting.unroll(env, params, pilot, flight, k_loop, max_steps)
         rec = {k: v for k, v in rec.items() if k != "extras"}
-        return flight.ret, dict(rec, reward=rec["reward"].astype(jnp.float32))
+        return (flight.ret, flight.nonfinite,
+                dict(rec, reward=rec["reward"].astype(jnp.float32)))
     flight = acting.unroll_until_done(env, params, pilot, flight, k_loop, max_steps)
-    return flight.ret, None
+    return flight.ret, flight.nonfinite, None
 
 
 def _policy_batch_shape(policy: Policy) -> tuple[int, ...]:
@@ -169,7 +172,8 @@ _cached_rollouts = functools.lru_cache(maxsize=16)(_make_batched_rollouts)
 
 def batched_rollouts(env: Env, max_steps: int | None, trajectories: bool):
     """The compiled flyer f(policies (n,), env params (n,), keys (n, 2)) ->
-    (returns (n,), trajectories (n, max_steps, ...) or None): jit(vmap(
+    (returns (n,), nonfinite (n,), trajectories (n, max_steps, ...) or None):
+    jit(vmap(
     rollout_one)) over a flat batch of episodes. The one cache of compiled
     rollouts (evaluate_batch and the study's blocks use it): one per (env,
     max_steps, trajectories), so calls with new values reuse the code."""
@@ -194,7 +198,9 @@ def evaluate_batch(policy: TrainState | Policy, env: Env, env_params: Any,
     shared field's arrays could be read as stacked. B = broadcast(P, E). Returns
     {"returns": (*B, episodes) float32} and, with trajectories=True (max_steps
     required), "trajectory": per-step arrays of shape (*B, episodes, max_steps,
-    ...) with keys obs, action, reward, info, valid, terminated, truncated.
+    ...) with keys obs, action, reward, info, valid, terminated, truncated,
+    nonfinite. "nonfinite" (*B, episodes) marks the episodes that met a
+    non-finite state (agents.acting); their returns count the steps before it.
     """
     if trajectories and max_steps is None:
         raise ValueError("trajectories=True needs max_steps (an int)")
@@ -212,10 +218,10 @@ def evaluate_batch(policy: TrainState | Policy, env: Env, env_params: Any,
     flat_par = jax.tree.map(per_episode, _flatten_params(env, env_params, shape))
     keys = jax.random.split(raw_key(key), n * episodes)
     chex.assert_tree_shape_prefix((flat_pol, flat_par, keys), (n * episodes,))
-    ret, traj = batched_rollouts(env, max_steps, trajectories)(flat_pol, flat_par,
-                                                                keys)
+    ret, broken, traj = batched_rollouts(env, max_steps, trajectories)(
+        flat_pol, flat_par, keys)
     unflat = lambda x: x.reshape(shape + (episodes,) + x.shape[1:])  # noqa: E731
-    out = {"returns": unflat(ret)}
+    out = {"returns": unflat(ret), "nonfinite": unflat(broken)}
     if trajectories:
         out["trajectory"] = jax.tree.map(unflat, traj)
     return out

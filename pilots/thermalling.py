@@ -480,5 +480,6 @@ def fly_pilot(pilot: ThermallingPilot, env: SoaringEnv, env_params, key):
     traj = {"pos_ned": info["pos_ned"], "airspeed": info["airspeed"],
             "altitude": info["altitude"], "euler": info["euler"],
             "alpha": info["cues_si"][..., CUE.alpha], "action": rec["action"],
-            "reward": rec["reward"], **rec["extras"], "valid": rec["valid"]}
+            "reward": rec["reward"], **rec["extras"], "valid": rec["valid"],
+            "nonfinite": rec["nonfinite"]}
     return flight.ret, traj

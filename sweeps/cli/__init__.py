@@ -22,7 +22,7 @@ import sys
 from dataclasses import dataclass
 
 from sweeps.cli import options
-from sweeps.errors import UsageError
+from sweeps.errors import NonFiniteFlights, UsageError
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
@@ -67,7 +67,7 @@ COMMANDS: tuple[Command, ...] = (
         "agent) and report.md into a new run folder (--out) or continue an "
         "interrupted one (--resume). The protocol: docs/study.md.",
         (options.preset_of(options.spec.PRESETS), options.paper_overrides,
-         options.where("runs/paper-PRESET-YYYYmmdd-HHMMSS")),
+         options.where("runs/paper-PRESET-YYYYmmdd-HHMMSS"), options.nonfinite),
         "sweeps.cli.paper:cmd_paper"),
     Command(
         "train", "train one cue set's agents",
@@ -89,14 +89,15 @@ COMMANDS: tuple[Command, ...] = (
         "results.csv, figures/ (pair heat map, leave-one-out, top 15, what each cue "
         "adds) and report.md with bootstrap intervals. docs/study.md, B1.",
         (options.preset_of(options.spec.FULL_PRESETS),
-         options.where("runs/full-YYYYmmdd-HHMMSS")),
+         options.where("runs/full-YYYYmmdd-HHMMSS"), options.nonfinite),
         "sweeps.cli.full:cmd_full"),
     Command(
         "evaluate", "batch-evaluate saved agents",
         "Fly every saved agent of a run from the chosen starts in the chosen "
         "Gaussian updraft with the chosen cues; write one CSV row per flight (the "
         "columns of results.csv).",
-        (options.evaluate_options, options.out_file("CSV", "CSV to write (new)")),
+        (options.evaluate_options, options.out_file("CSV", "CSV to write (new)"),
+         options.nonfinite),
         "sweeps.cli.evaluate:cmd_evaluate"),
     Command(
         "optimum", "B2: the optimum per evaluation start",
@@ -116,7 +117,8 @@ COMMANDS: tuple[Command, ...] = (
         "robust.png and report.md (which cue sets keep their rank, which collapse) "
         "into a new folder. docs/study.md, S5.",
         (options.robust_options, options.restarts(8, "start and condition"),
-         options.where("none, one of --out and --resume is required")),
+         options.where("none, one of --out and --resume is required"),
+         options.nonfinite),
         "sweeps.cli.robust:cmd_robust"),
     Command(
         "animate", "a 3-D animation of one agent's flights",
@@ -171,6 +173,9 @@ def main(argv: list[str] | None = None) -> int:
         _runner(args.command)(args)
     except (UsageError, FileExistsError) as err:
         return _refused(err)
+    except NonFiniteFlights as err:
+        print(f"glider-sweep: error: {err}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("\nglider-sweep: interrupted; continue with --resume RUN_DIR",
               file=sys.stderr)

@@ -12,7 +12,13 @@ from sweeps.distributed import is_main
 from sweeps.errors import UsageError
 from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
 from sweeps.stages import robust
-from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
+from sweeps.stages.fly import (
+    RolloutBatch,
+    flight_labels,
+    fly,
+    refuse_nonfinite,
+    rows,
+)
 from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import write_csv
@@ -103,12 +109,14 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
             batch.add(a, p, **flight_labels(args.air or "evaluate",
                                             cue_label(live, explicit=True), s, start))
     flown = fly(policy, batch, jax.random.PRNGKey(spec.seed), env=flight_env(spec))
-    write_csv(args.out, rows(batch, flown, table))  # process 0 writes
+    flights = rows(batch, flown, table)
+    write_csv(args.out, flights)  # process 0 writes
     if is_main():
         print(f"wrote {len(batch)} rollouts to {args.out}")
         for line in summary_lines(flown["R"].reshape(len(table), len(starts)),
                                   table, cues):
             print(line)
+        refuse_nonfinite(flights, args.allow_nonfinite, str(args.out))
 
 
 def summary_lines(returns: np.ndarray, table, cues) -> list[str]:

@@ -10,7 +10,10 @@ from pathlib import Path
 from sweeps.distributed import is_main
 from sweeps.errors import UsageError
 from sweeps.spec import FULL_PRESETS, StudySpec, preset
+from sweeps.stages.fly import refuse_nonfinite
+from sweeps.storage.results import read_csv
 from sweeps.storage.rundir import MANIFEST, RunDir
+from sweeps.storage.schema import RESULTS_CSV
 
 COMMAND = "full"
 
@@ -56,3 +59,5 @@ def cmd_full(args: argparse.Namespace) -> None:
     run_full(run, spec)
     if is_main():
         print(f"done: {run.path / 'report.md'}", file=sys.stderr)
+        refuse_nonfinite(read_csv(run.path / RESULTS_CSV), args.allow_nonfinite,
+                         str(run.path))

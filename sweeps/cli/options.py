@@ -86,6 +86,16 @@ def where(default_out: str) -> OptionGroup:
     return add
 
 
+def nonfinite(parser: argparse.ArgumentParser) -> None:
+    """--allow-nonfinite: a run whose flights met a non-finite state still
+    exits 0 (it always says so and marks them in the column nonfinite)."""
+    parser.add_argument("--allow-nonfinite", action="store_true",
+                        help="exit 0 even when flights met a non-finite state "
+                             "(they are reported and marked in the column "
+                             "nonfinite either way; without it: exit status 3) "
+                             "(default: False)")
+
+
 def preset_of(presets: dict[str, spec.StudySpec]) -> OptionGroup:
     """--preset, one of ``presets`` (PRESETS or FULL_PRESETS; the first is the
     default, as sweeps.spec.preset takes it)."""

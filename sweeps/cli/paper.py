@@ -11,7 +11,10 @@ from pathlib import Path
 from sweeps.distributed import is_main
 from sweeps.errors import UsageError
 from sweeps.spec import StudySpec, preset
+from sweeps.stages.fly import refuse_nonfinite
+from sweeps.storage.results import read_csv
 from sweeps.storage.rundir import MANIFEST, RunDir
+from sweeps.storage.schema import RESULTS_CSV
 from sweeps.study import run_paper
 
 
@@ -64,3 +67,5 @@ def cmd_paper(args: argparse.Namespace) -> None:
     run_paper(run, spec)
     if is_main():
         print(f"done: {run.path / 'report.md'}", file=sys.stderr)
+        refuse_nonfinite(read_csv(run.path / RESULTS_CSV), args.allow_nonfinite,
+                         str(run.path))

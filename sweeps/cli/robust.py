@@ -15,6 +15,7 @@ from sweeps.distributed import is_main, sync
 from sweeps.errors import UsageError
 from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, flight_env
 from sweeps.stages import robust
+from sweeps.stages.fly import refuse_nonfinite
 from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies, read_agents
 from sweeps.storage.results import read_csv, write_csv, write_json
@@ -100,6 +101,8 @@ def cmd_robust(args: argparse.Namespace) -> None:
     if is_main():
         _write_outputs(run, spec)
         print(f"done: {run.path / 'report.md'}", file=sys.stderr)
+        refuse_nonfinite(read_csv(run.path / ROBUST_CSV), args.allow_nonfinite,
+                         str(run.path))
 
 
 def _condition(run: RunDir, condition, policy, env, table, spec: dict) -> None:

@@ -169,7 +169,7 @@ def in_distribution(policy, val_env, agent_cues, n_seeds, draws, key):
         start_heading_spread=math.pi) for c in agent_cues for _ in range(draws)])
     keys = jax.random.split(key, draws)
     keys = jnp.tile(keys, (n_seeds, 1))  # the same draws for every seed
-    ret, traj = flyer(pol, par, keys)
+    ret, _, traj = flyer(pol, par, keys)
     traj = jax.tree.map(np.asarray, traj)
     rec = traj["info"]["air"][:, 0, :]
     reason = end_reason(traj)

@@ -6,6 +6,7 @@ Every rollout of a stage flies in one vmapped call of agents.evaluate_batch.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 
 import jax
@@ -23,6 +24,7 @@ from sweeps.distributed import (
     is_multiprocess,
     to_host,
 )
+from sweeps.errors import NonFiniteFlights
 from sweeps.spec import AgentSpec, cue_label
 from sweeps.storage.progress import Progress
 
@@ -71,7 +73,8 @@ def _pad(tree, n: int):
 def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
         episode_steps: int = 100, block: int = BLOCK, label: str = "evaluate"
         ) -> dict[str, np.ndarray]:
-    """Fly a RolloutBatch; returns R (n,) and per-step trajectories (n, T, ...).
+    """Fly a RolloutBatch; returns R (n,), nonfinite (n,: the flight met a
+    non-finite state) and per-step trajectories (n, T, ...).
 
     ``policy`` is an agents.Policy (or TrainState) batched over agents; ``env``
     the one it flies in (sweeps.spec.flight_env(spec); None: SoaringEnv, no memory). The
@@ -93,12 +96,13 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
         idx = jnp.asarray(batch.agent_index[lo:hi])
         chunk = (jax.tree.map(lambda x, i=idx: x[i], pol_all),
                  stack_trees(batch.params[lo:hi]), keys[lo:hi])
-        ret, traj = flyer(*shard_batch(_pad(chunk, block), mesh, AGENT_AXIS))
+        ret, broken, traj = flyer(*shard_batch(_pad(chunk, block), mesh,
+                                               AGENT_AXIS))
         parts.append(jax.tree.map(lambda x, m=hi - lo: x[:m],
-                                  to_host((ret, traj))))
+                                  to_host((ret, broken, traj))))
         bar.update(b + 1, f"{hi}/{n} rollouts")
-    ret, traj = jax.tree.map(lambda *xs: np.concatenate(xs), *parts)
-    return {"R": ret, "trajectory": traj}
+    ret, broken, traj = jax.tree.map(lambda *xs: np.concatenate(xs), *parts)
+    return {"R": ret, "nonfinite": broken, "trajectory": traj}
 
 
 #: The identity columns of the classical pilot's rows (B3): no agent, training
@@ -124,12 +128,14 @@ def agent_identity(index: int, agent: AgentSpec) -> dict:
             "train_start_y": agent.train_start[1], "seed": agent.seed}
 
 
-def row(labels: dict, identity: dict, ret: float, steps: int, survived: bool
-        ) -> dict:
+def row(labels: dict, identity: dict, ret: float, steps: int, survived: bool,
+        nonfinite: bool = False) -> dict:
     """One tidy row (storage.results.COLUMNS) of a flight: its labels, who flew
-    it, R (J/kg), its steps and the success flags. Agents and pilot alike."""
+    it, R (J/kg), its steps, the success flags and whether it met a non-finite
+    state (R then counts the steps before it). Agents and pilot alike."""
     return {**labels, **identity, "R": float(ret), "steps": int(steps),
-            "survived": bool(survived), "gained_energy": bool(ret > 0.0)}
+            "survived": bool(survived) and not nonfinite,
+            "gained_energy": bool(ret > 0.0), "nonfinite": bool(nonfinite)}
 
 
 def rows(batch: RolloutBatch, flown: dict, table: list[AgentSpec]) -> list[dict]:
@@ -138,9 +144,27 @@ def rows(batch: RolloutBatch, flown: dict, table: list[AgentSpec]) -> list[dict]
     terminated = traj["terminated"].any(axis=1)
     steps = traj["valid"].sum(axis=1)
     return [row(labels, agent_identity(a, table[a]), flown["R"][i], steps[i],
-                not terminated[i])
+                not terminated[i], flown["nonfinite"][i])
             for i, (a, labels) in enumerate(zip(batch.agent_index, batch.labels,
                                                 strict=True))]
+
+
+def refuse_nonfinite(rows: list[dict], allow: bool, where: str) -> int:
+    """Count the rows whose flight met a non-finite state, say so on stderr
+    (per stage), and raise NonFiniteFlights unless ``allow``; returns the count."""
+    bad = [r for r in rows if r.get("nonfinite")]
+    if not bad:
+        return 0
+    stages: dict[str, int] = {}
+    for r in bad:
+        stages[r["stage"]] = stages.get(r["stage"], 0) + 1
+    per = ", ".join(f"{k} {v}" for k, v in sorted(stages.items()))
+    text = (f"{len(bad)} of {len(rows)} flights in {where} met a non-finite state "
+            f"({per}); their R counts only the steps before it (column nonfinite)")
+    print(f"glider-sweep: warning: {text}", file=sys.stderr)
+    if not allow:
+        raise NonFiniteFlights(f"{text}; allowed: none, or --allow-nonfinite")
+    return len(bad)
 
 
 def trajectories(flown: dict, select: np.ndarray) -> dict[str, np.ndarray]:

@@ -27,7 +27,7 @@ def classical_flights(params_list, starts, key: jax.Array, stage: str = "B3"
     ret, traj = np.asarray(ret), jax.tree.map(np.asarray, traj)
     valid = traj["valid"].astype(bool)
     out = [row(flight_labels(stage, "classical", s, EVAL_STARTS[s]), PILOT_IDENTITY,
-               ret[i], valid[i].sum(), valid[i].all())
+               ret[i], valid[i].sum(), valid[i].all(), traj["nonfinite"][i].any())
            for i, s in enumerate(starts)]
     return out, traj
 

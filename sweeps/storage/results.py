@@ -16,7 +16,7 @@ COLUMNS = (
     "stage", "cues_live", "held_cue", "fixed_choice", "agent", "agent_group",
     "agent_cues", "train_start_x", "train_start_y", "seed", "eval_start",
     "eval_start_x", "eval_start_y", "R", "steps", "survived", "gained_energy",
-    "kept_chunk", "validation_R",
+    "kept_chunk", "validation_R", "nonfinite",
 )
 
 
@@ -42,7 +42,7 @@ def read_csv(path: Path) -> list[dict]:
     ints = {"agent", "seed", "eval_start", "steps", "kept_chunk"}
     floats = {"train_start_x", "train_start_y", "eval_start_x", "eval_start_y", "R",
               "validation_R"}
-    flags = {"survived", "gained_energy"}
+    flags = {"survived", "gained_energy", "nonfinite"}
     out = []
     with path.open() as f:
         for row in csv.DictReader(f):
