@@ -9,7 +9,7 @@ Each (cue set, learner) trains --seeds agents exactly as ``glider-sweep train
 --cues SET --learner L`` does (sweeps.cli.train.train_spec: the paper preset's
 settings, privileged critic, two past frames of the actor's own cues, training
 start (-50, -50) m with the heading drawn over the circle; TD3 from
-sweeps.stages.train.td3_config, SHAC from shac_config), the seeds vmapped and
+sweeps.recipe.td3_config, SHAC from shac_config), the seeds vmapped and
 split over --devices CPU devices, keys fold_in(PRNGKey(0), i) as the train
 command's. After every chunk (TD3 5,000 env steps, SHAC 8,192) each agent flies
 the eight evaluation starts of sweeps.spec (EVAL_STARTS, heading +x, its own
@@ -66,7 +66,7 @@ def _compiled(spec, mesh):
 
     import agents
     from glider_jax.sharding import stack_trees
-    from sweeps.stages.train import learner_config, train_params, training_env
+    from sweeps.recipe import learner_config, train_params, training_env
 
     cfg, env = learner_config(spec), training_env(spec)
     table = spec.agents()
@@ -94,7 +94,8 @@ def eight_start_means(spec, policy) -> list[float]:
 
     import agents
     from glider_jax.sharding import stack_trees
-    from sweeps.spec import EVAL_STARTS, eval_params, flight_env
+    from sweeps.recipe import flight_env
+    from sweeps.spec import EVAL_STARTS, eval_params
 
     cues = spec.s4_combos[0]
     eval_p = stack_trees([eval_params(s, cues) for s in EVAL_STARTS])

@@ -80,8 +80,8 @@ def run_setup(name: str, args, mesh) -> dict:
     import agents
     from glider_jax import SoaringEnv
     from glider_jax.sharding import shard_batch, stack_trees
+    from sweeps.recipe import REWARD_SCALE, STUDY_TD3
     from sweeps.spec import EVAL_STARTS, S0_TRAIN_START, eval_params
-    from sweeps.stages.train import REWARD_SCALE, STUDY_TD3
 
     live, critic, extras = parse_setup(name)
     env = SoaringEnv(critic_extras=extras)

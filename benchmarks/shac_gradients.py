@@ -29,7 +29,7 @@ def main() -> None:
 
     from agents import shac
     from benchmarks.learners import study_spec
-    from sweeps.stages.train import shac_config, train_params, training_env
+    from sweeps.recipe import shac_config, train_params, training_env
 
     spec = study_spec("all", "shac", 1, 65_536)
     env, params = training_env(spec), train_params(spec, spec.agents()[0])

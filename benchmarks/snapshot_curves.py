@@ -21,10 +21,10 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
+from sweeps.recipe import flight_env, learner_config
+from sweeps.spec import EVAL_STARTS, cue_label, eval_params
 from sweeps.stages.fly import RolloutBatch, fly
 from sweeps.stages.select import SELECTION
-from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies
 
 

@@ -38,9 +38,9 @@ import agents
 from agents.replay import ReplayStep, replay_add, replay_gather
 from agents.td3 import Nets, actor_update, critic_update
 from glider_jax import SoaringEnv
+from sweeps.recipe import td3_config, train_params
 from sweeps.spec import FULL_PRESETS, PRESETS
 from sweeps.stages import select
-from sweeps.stages.train import td3_config, train_params
 
 CHUNK = 5_000  # the study's chunk, for amortising validation and checkpoints
 

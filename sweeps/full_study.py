@@ -16,11 +16,11 @@ from __future__ import annotations
 import jax
 
 from sweeps.analysis import combinatorial_figures, combinatorial_report
-from sweeps.spec import StudySpec, flight_env
+from sweeps.recipe import flight_env, learner_config
+from sweeps.spec import StudySpec
 from sweeps.stages import select
 from sweeps.stages.fly import fly, rows
 from sweeps.stages.mask import own_cue_flights
-from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies, read_selection
 from sweeps.storage.results import write_csv
 from sweeps.storage.rundir import RunDir

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import agents
 from glider_jax.sharding import stack_trees
-from sweeps.spec import AgentSpec, eval_params, flight_env
-from sweeps.stages.train import learner_config
+from sweeps.recipe import flight_env, learner_config
+from sweeps.spec import AgentSpec, eval_params
 from sweeps.storage.policies import load_policies, read_spec
 from sweeps.storage.schema import agents_folder
 

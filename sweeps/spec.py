@@ -1,9 +1,10 @@
 """What the paper's study trains and flies (docs/study.md, S0-S4), and its presets.
 
 Imports neither JAX nor the simulator at module level, so that the command line
-builds its parser (and answers --help) without them: the functions that need the
-simulator (eval_params, with_memory, flight_env) import it when called, and the
-few simulator constants named here are copies (tests/test_spec.py checks them).
+builds its parser (and answers --help) without them: eval_params imports the
+simulator when called, the few simulator constants named here are copies
+(tests/test_spec.py checks them), and what a spec means for an env or a learner
+is sweeps.recipe's.
 """
 
 from __future__ import annotations
@@ -54,9 +55,9 @@ CRITICS: tuple[str, ...] = ("privileged", "symmetric")
 #: TD3, or SHAC through the simulator's gradients.
 LEARNERS: tuple[str, ...] = ("td3", "shac")
 #: SHAC's step budget per agent (every env of it), chunk and metrics interval for
-#: glider-sweep train: whole windows of num_envs x horizon = 16 x 32 = 512 env
-#: steps (sweeps.stages.train.shac_config), a metrics row per 8 windows; the
-#: budget is 128 windows (agents/README.md, SHAC against TD3).
+#: glider-sweep train (sweeps.recipe.learner_preset): whole windows of num_envs x
+#: horizon = 16 x 32 = 512 env steps (sweeps.recipe.shac_config), a metrics row
+#: per 8 windows; the budget is 128 windows (agents/README.md, SHAC against TD3).
 SHAC_STEPS = 65_536
 SHAC_CHUNK_STEPS = 8_192
 SHAC_LOG_INTERVAL = 4_096
@@ -194,7 +195,7 @@ class StudySpec:
     #: per episode, glider_jax.varied_air: domain randomisation, beyond the
     #: paper) or "real" (glider_jax.real_air: a mixture that keeps the paper's
     #: air, with a difficulty ramp and the air in the critic's view;
-    #: sweeps.stages.train.real_air_env). Validation and evaluation flights fly
+    #: sweeps.recipe.real_air_env). Validation and evaluation flights fly
     #: the paper's air either way.
     air: str = "paper"
     #: Env steps per critic update (agents.TD3Config.update_every), one for
@@ -219,7 +220,7 @@ class StudySpec:
     validation_headings: int = 16
     #: The learner (LEARNERS): "td3" (agents.TD3Config, the study's) or "shac"
     #: (agents.SHACConfig: short-horizon actor-critic through the simulator's
-    #: gradients, sweeps.stages.train.shac_config).
+    #: gradients, sweeps.recipe.shac_config).
     learner: str = "td3"
     #: The snapshot each agent keeps (SNAPSHOTS): "best", the one with the
     #: highest validation R in the paper's air (sweeps.stages.select), or "last",
@@ -276,33 +277,6 @@ class StudySpec:
                   "s4_train_starts": tuple(tuple(s) for s in d["s4_train_starts"]),
                   "eval_starts": tuple(d["eval_starts"])}
         return cls(**{**d, **tuples})
-
-
-def with_memory(env, spec: StudySpec):
-    """``env`` as the study's actors see it: wrapped in CueMemory when the spec
-    gives them past frames (StudySpec.memory_frames), else itself."""
-    if spec.memory_frames == 0:
-        return env
-    from glider_jax import CueMemory
-
-    return CueMemory(env, frames=spec.memory_frames, last_action=False)
-
-
-def flight_env(spec: StudySpec):
-    """The env a study's policies fly in for validation and evaluation:
-    SoaringEnv with the spec's actor memory."""
-    from glider_jax import SoaringEnv
-
-    return with_memory(SoaringEnv(), spec)
-
-
-def policy_env(spec: StudySpec):
-    """The env the spec's learner trains its policy on in the paper's air:
-    SoaringEnv for TD3, whose policy keeps its own window of past frames
-    (TD3Config.history_frames, agents/replay.py), flight_env for SHAC."""
-    from glider_jax import SoaringEnv
-
-    return SoaringEnv() if spec.learner == "td3" else flight_env(spec)
 
 
 #: What a preview preset (quick, full-quick) changes: one training start, a

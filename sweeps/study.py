@@ -26,13 +26,14 @@ import numpy as np
 
 from sweeps.analysis import aggregate, figures, report
 from sweeps.distributed import is_main, is_multiprocess, sync
-from sweeps.spec import EVAL_STARTS, StudySpec, flight_env
+from sweeps.recipe import flight_env, learner_config
+from sweeps.spec import EVAL_STARTS, StudySpec
 from sweeps.stages import select
 from sweeps.stages.fly import fly, merge, rows, trajectories
 from sweeps.stages.mask import candidate_table, masking_flights, own_flights
 from sweeps.stages.optimum import run_optimum
 from sweeps.stages.pilot import pilot_flights
-from sweeps.stages.train import BatchTrainer, learner_config, train_all
+from sweeps.stages.train import BatchTrainer, train_all
 from sweeps.storage.policies import load_policies, read_selection, save_policies
 from sweeps.storage.results import write_csv, write_json
 from sweeps.storage.rundir import RunDir

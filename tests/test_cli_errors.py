@@ -13,8 +13,8 @@ import pytest
 from matplotlib import animation
 
 from sweeps.cli import main
+from sweeps.recipe import td3_config
 from sweeps.spec import PRESETS, preset
-from sweeps.stages.train import td3_config
 from sweeps.storage.rundir import MANIFEST
 
 ROOT = Path(__file__).resolve().parents[1]

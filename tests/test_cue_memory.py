@@ -136,7 +136,8 @@ def test_study_spec_memory_field():
     before the field (schema 1) reads as memoryless (0) through the run folder's
     migration, so older runs still load; the
     flight env of a spec has the spec's memory."""
-    from sweeps.spec import PRESETS, StudySpec, flight_env
+    from sweeps.recipe import flight_env
+    from sweeps.spec import PRESETS, StudySpec
     from sweeps.storage.schema import migrate_spec
 
     spec = PRESETS["tiny"]

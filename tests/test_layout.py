@@ -72,7 +72,8 @@ def test_package_imports_follow_the_layout(package):
 # The rooms inside sweeps/: who may import whom. A module's room is its first
 # name under sweeps (cli, stages, storage, analysis, or a top module such as
 # study, spec, errors). Leaves first: errors imports nothing of sweeps, spec and
-# distributed only errors; storage keeps what a run writes and knows no stage;
+# distributed only errors, recipe (a spec -> its envs and learner config) only
+# spec; storage keeps what a run writes and knows no stage;
 # stages compute and know no analysis; analysis reads results (and may fly, as
 # the animation does, through stages); the pipelines (study, full_study) compose
 # stages, storage and analysis; cli, the command line, may import everything, and
@@ -80,18 +81,21 @@ def test_package_imports_follow_the_layout(package):
 SWEEPS_ROOMS: dict[str, set[str]] = {
     "errors": set(),
     "spec": {"errors"},
+    "recipe": {"errors", "spec"},
     "distributed": {"errors"},
-    "storage": {"errors", "spec", "distributed", "storage"},
-    "stages": {"errors", "spec", "distributed", "storage", "stages"},
-    "analysis": {"errors", "spec", "distributed", "storage", "stages", "analysis"},
-    "saved": {"errors", "spec", "distributed", "storage", "stages"},
-    "study": {"errors", "spec", "distributed", "storage", "stages", "analysis"},
-    "full_study": {"errors", "spec", "distributed", "storage", "stages", "analysis",
-                   "study"},
-    "experiments": {"errors", "spec", "distributed", "storage", "stages",
+    "storage": {"errors", "spec", "recipe", "distributed", "storage"},
+    "stages": {"errors", "spec", "recipe", "distributed", "storage", "stages"},
+    "analysis": {"errors", "spec", "recipe", "distributed", "storage", "stages",
+                 "analysis"},
+    "saved": {"errors", "spec", "recipe", "distributed", "storage", "stages"},
+    "study": {"errors", "spec", "recipe", "distributed", "storage", "stages",
+              "analysis"},
+    "full_study": {"errors", "spec", "recipe", "distributed", "storage", "stages",
+                   "analysis", "study"},
+    "experiments": {"errors", "spec", "recipe", "distributed", "storage", "stages",
                     "analysis", "saved"},
-    "cli": {"errors", "spec", "distributed", "storage", "stages", "analysis",
-            "study", "full_study", "saved", "cli"},
+    "cli": {"errors", "spec", "recipe", "distributed", "storage", "stages",
+            "analysis", "study", "full_study", "saved", "cli"},
     "__init__": {"saved"},
     "__main__": {"cli"},
 }

@@ -12,8 +12,8 @@ import pytest
 from glider_jax import CueMemory, SoaringEnv
 from glider_jax.real_air import AIR_EXTRAS, RealAirEnv
 from sweeps.cli.train import train_spec
+from sweeps.recipe import REAL_AIR_MODES, td3_config, training_env
 from sweeps.spec import PRESETS, StudySpec
-from sweeps.stages.train import REAL_AIR_MODES, td3_config, training_env
 
 
 def test_the_real_air_preset_is_the_paper_study_in_real_air():

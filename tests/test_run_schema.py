@@ -41,7 +41,7 @@ def test_committed_runs_load_through_the_schema(name):
 def test_committed_agents_load_with_their_learner_config():
     """docs/paper-run's agents.json predates writing every TD3Config field: its
     migrated config equals the one its spec gives today, so its policies load."""
-    from sweeps.stages.train import learner_config
+    from sweeps.recipe import learner_config
 
     table = schema.read_agent_table(ROOT / "docs/paper-run/agents")
     assert table.schema_version == 1

@@ -132,7 +132,7 @@ def test_training_stage_saves_a_non_final_kept_chunk(tiny_run, tmp_path):
     the agents/ folder removed, the snapshots' validation R rewritten): the saved
     policies are the chosen chunks' snapshots, not the final state."""
     from sweeps import study
-    from sweeps.stages.train import td3_config
+    from sweeps.recipe import td3_config
     from sweeps.storage.policies import load_policies, read_selection
     from sweeps.storage.rundir import RunDir
     from sweeps.storage.schema import CHECKPOINTS

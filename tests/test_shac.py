@@ -274,8 +274,8 @@ def test_train_command_records_the_learner():
     import argparse
 
     from sweeps.cli.train import train_spec
+    from sweeps.recipe import learner_config
     from sweeps.spec import SHAC_STEPS, StudySpec
-    from sweeps.stages.train import learner_config
     from sweeps.storage.schema import migrate_spec
 
     def args(**kw):
@@ -304,8 +304,8 @@ def test_train_command_with_shac_then_evaluate(tmp_path, capsys):
     import json
 
     from sweeps.cli import main
+    from sweeps.recipe import STUDY_SHAC
     from sweeps.spec import EVAL_STARTS
-    from sweeps.stages.train import STUDY_SHAC
 
     run = tmp_path / "shac"
     assert main(["train", "--cues", "tau,V_w", "--seeds", "2", "--steps", "8192",

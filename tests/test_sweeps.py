@@ -14,8 +14,8 @@ import pytest
 
 import agents
 from sweeps.cli import main
-from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, eval_params, flight_env, preset
-from sweeps.stages.train import td3_config
+from sweeps.recipe import flight_env, td3_config
+from sweeps.spec import EVAL_STARTS, FIXED_CHOICES, eval_params, preset
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import read_csv
 

@@ -74,7 +74,7 @@ def frame_steps(n_steps: int, stride: int) -> list[int]:
 def fly_agent(policy, table, agent: int, starts, key: jax.Array, env=None
               ) -> tuple[list[Flight], object]:
     """Fly ``agent`` (an index into ``table``) from ``starts`` (indices into
-    EVAL_STARTS) with its own cues in ``env`` (sweeps.spec.flight_env of the run's
+    EVAL_STARTS) with its own cues in ``env`` (sweeps.recipe.flight_env of the run's
     spec); returns the flights and the updraft."""
     batch = RolloutBatch()
     cues = table[agent].cues

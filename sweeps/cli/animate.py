@@ -9,7 +9,8 @@ from pathlib import Path
 import jax
 
 from sweeps.errors import UsageError
-from sweeps.spec import EVAL_STARTS, cue_label, flight_env
+from sweeps.recipe import flight_env
+from sweeps.spec import EVAL_STARTS, cue_label
 from sweeps.storage.rundir import read_json
 from sweeps.storage.schema import RESULTS_JSON, agents_folder
 
@@ -85,7 +86,7 @@ def cmd_animate(args: argparse.Namespace) -> None:
     agent = default_agent(args.run) if args.agent is None else args.agent
     check_agent(folder, agent)
     from sweeps.analysis.animation import fly_agent, render
-    from sweeps.stages.train import learner_config
+    from sweeps.recipe import learner_config
     from sweeps.storage.policies import load_policies
 
     policy, table, spec = load_policies(folder, learner_config)

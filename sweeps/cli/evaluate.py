@@ -10,7 +10,8 @@ import numpy as np
 from glider_jax import CUE_NAMES, GaussianUpdraft
 from sweeps.distributed import is_main
 from sweeps.errors import UsageError
-from sweeps.spec import EVAL_STARTS, cue_label, eval_params, flight_env
+from sweeps.recipe import flight_env, learner_config
+from sweeps.spec import EVAL_STARTS, cue_label, eval_params
 from sweeps.stages import robust
 from sweeps.stages.fly import (
     RolloutBatch,
@@ -19,7 +20,6 @@ from sweeps.stages.fly import (
     refuse_nonfinite,
     rows,
 )
-from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies
 from sweeps.storage.results import write_csv
 from sweeps.storage.schema import agents_folder

@@ -13,10 +13,10 @@ import numpy as np
 from sweeps.analysis import robust as analysis
 from sweeps.distributed import is_main, sync
 from sweeps.errors import UsageError
-from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, flight_env
+from sweeps.recipe import flight_env, learner_config
+from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS
 from sweeps.stages import robust
 from sweeps.stages.fly import refuse_nonfinite
-from sweeps.stages.train import learner_config
 from sweeps.storage.policies import load_policies, read_agents
 from sweeps.storage.results import read_csv, write_csv, write_json
 from sweeps.storage.rundir import RunDir
@@ -107,7 +107,7 @@ def cmd_robust(args: argparse.Namespace) -> None:
 
 def _condition(run: RunDir, condition, policy, env, table, spec: dict) -> None:
     """One condition's rows and optimum, in conditions/NAME.csv and .json; the
-    policies fly in ``env`` (sweeps.spec.flight_env of their run's spec)."""
+    policies fly in ``env`` (sweeps.recipe.flight_env of their run's spec)."""
     key = robust.condition_key(spec["seed"], condition.name)
     rows = (robust.fly_agents(policy, condition, table, key, env)
             + robust.fly_classical(condition, key))

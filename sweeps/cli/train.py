@@ -12,16 +12,8 @@ import agents
 from glider_jax import CUE_NAMES
 from sweeps.distributed import is_main
 from sweeps.errors import UsageError
-from sweeps.spec import (
-    S0_TRAIN_START,
-    SHAC_CHUNK_STEPS,
-    SHAC_LOG_INTERVAL,
-    SHAC_STEPS,
-    StudySpec,
-    cue_label,
-    preset,
-)
-from sweeps.stages.train import learner_config
+from sweeps.recipe import learner_config, learner_preset
+from sweeps.spec import S0_TRAIN_START, StudySpec, cue_label, preset
 from sweeps.storage.rundir import MANIFEST, RunDir
 from sweeps.study import run_train
 
@@ -60,18 +52,6 @@ def parse_train_start(text: str) -> tuple[float, float]:
     return (x, y)
 
 
-def _learner_base(learner: str, air: str | None) -> StudySpec:
-    """The paper preset (the real-air preset in real air), with SHAC's budget,
-    chunk and metrics interval (whole windows, sweeps.stages.train) for learner
-    'shac'."""
-    base = preset("real-air" if air == "real" else "paper")
-    if learner != "shac":
-        return base
-    return dataclasses.replace(base, total_steps=SHAC_STEPS,
-                               chunk_steps=SHAC_CHUNK_STEPS,
-                               log_interval=SHAC_LOG_INTERVAL)
-
-
 def _steps(args: argparse.Namespace, base: StudySpec) -> tuple[int, int]:
     """(total steps, chunk steps) of --steps, checked against the intervals."""
     steps = args.steps if args.steps is not None else base.total_steps
@@ -88,7 +68,7 @@ def _steps(args: argparse.Namespace, base: StudySpec) -> tuple[int, int]:
 def train_spec(args: argparse.Namespace) -> StudySpec:
     """The paper preset's S4 settings with the one cue set, start and seeds."""
     learner = args.learner or preset("paper").learner
-    base = _learner_base(learner, args.air)
+    base = learner_preset(learner, args.air)
     steps, chunk = _steps(args, base)
     start = (S0_TRAIN_START if args.train_start is None
              else parse_train_start(args.train_start))

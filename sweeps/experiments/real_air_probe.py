@@ -45,11 +45,11 @@ from glider_jax.real_air import (
 from glider_jax.sharding import stack_trees
 from glider_jax.turbulence import von_karman_turbulence
 from glider_jax.varied_air import VariedAirEnv
+from sweeps.recipe import REWARD_SCALE, STUDY_TD3
 from sweeps.spec import ALL_CUES, EVAL_STARTS, eval_params
 from sweeps.stages.fly import RolloutBatch, fly
 from sweeps.stages.robust import CONDITIONS, condition_key, condition_params
 from sweeps.stages.select import validation_headings
-from sweeps.stages.train import REWARD_SCALE, STUDY_TD3
 
 DEG = math.pi / 180.0
 OPTIMUM = Path(__file__).resolve().parents[2] / "docs/robust-run/optimum.csv"
@@ -119,7 +119,7 @@ def make_envs(a):
     if a.air == "paper":
         return flight, None, flight
     if a.air == "varied":
-        # memory outside, as sweeps.spec.with_memory wraps VariedAirEnv
+        # memory outside, as sweeps.recipe.with_memory wraps VariedAirEnv
         env = RecordedVaried()
         env = env if a.memory == 0 else CueMemory(env, frames=a.memory,
                                                   last_action=False)

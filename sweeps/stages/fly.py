@@ -77,9 +77,9 @@ def fly(policy, batch: RolloutBatch, key: jax.Array, env=None,
     non-finite state) and per-step trajectories (n, T, ...).
 
     ``policy`` is an agents.Policy (or TrainState) batched over agents; ``env``
-    the one it flies in (sweeps.spec.flight_env(spec); None: SoaringEnv, no memory). The
-    rollouts fly in blocks of ``block`` through one compiled function, with a
-    progress bar; the result is the same as agents.evaluate_batch's.
+    the one it flies in (sweeps.recipe.flight_env(spec); None: SoaringEnv, no
+    memory). The rollouts fly in blocks of ``block`` through one compiled
+    function, with a progress bar; the result is the same as agents.evaluate_batch's.
     """
     env = env or SoaringEnv()
     flyer = batched_rollouts(env, episode_steps, True)

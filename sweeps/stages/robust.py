@@ -122,7 +122,7 @@ def agent_flights(condition: Condition, table: list[AgentSpec], key: jax.Array
 
 def fly_agents(policy, condition: Condition, table, key, env=None) -> list[dict]:
     """The agents' rows in ``condition`` (stage = the condition's name), flown in
-    ``env`` (sweeps.spec.flight_env of the run's spec)."""
+    ``env`` (sweeps.recipe.flight_env of the run's spec)."""
     batch = agent_flights(condition, table, key)
     return rows(batch, fly(policy, batch, jax.random.fold_in(key, 1), env=env,
                            label=condition.name), table)

@@ -27,14 +27,8 @@ import numpy as np
 
 import agents
 from sweeps.distributed import is_main, to_host
-from sweeps.spec import (
-    EVAL_STARTS,
-    S0_TRAIN_START,
-    AgentSpec,
-    StudySpec,
-    eval_params,
-    flight_env,
-)
+from sweeps.recipe import flight_env
+from sweeps.spec import EVAL_STARTS, S0_TRAIN_START, AgentSpec, StudySpec, eval_params
 from sweeps.stages.fly import RolloutBatch, fly
 from sweeps.storage.atomic import atomic_path
 

@@ -18,7 +18,8 @@ import agents
 from agents.checkpoint import abstract_state
 from sweeps.distributed import is_main, sync
 from sweeps.errors import UsageError
-from sweeps.spec import AgentSpec, StudySpec, policy_env
+from sweeps.recipe import policy_env
+from sweeps.spec import AgentSpec, StudySpec
 from sweeps.storage.atomic import atomic_write_text, collective_path
 from sweeps.storage.rundir import read_json
 from sweeps.storage.schema import (
@@ -107,7 +108,7 @@ def load_policies(path: Path, config_of: Callable[[StudySpec], Any]
                   ) -> tuple[agents.Policy, list[AgentSpec], StudySpec]:
     """(policy batch, agent table, spec) from a folder written by save_policies.
 
-    ``config_of(spec)`` (stages.train.learner_config) must give the saved config
+    ``config_of(spec)`` (recipe.learner_config) must give the saved config
     (a TD3Config or SHACConfig).
     """
     meta, spec, table = _read_meta(path)
