@@ -139,6 +139,44 @@ def eval_params(start, live: Sequence[str],
 
 
 @dataclass(frozen=True)
+class Declared:
+    """What a StudySpec field declares beside its default, in one place: the
+    run-folder schema that added it and the value older runs ran with (their
+    migration, sweeps.storage.schema), and its command-line option: the flag,
+    the commands that take it ("paper", "train"), the help (the default is
+    added), choices, the parser of its value ("count", "frames" or "number",
+    sweeps.cli.options) and the metavar."""
+
+    added_in: int = 1
+    before: object = None
+    option: str | None = None
+    commands: tuple[str, ...] = ()
+    help: str = ""
+    choices: tuple[str, ...] | None = None
+    kind: str | None = None
+    metavar: str | None = None
+
+
+def declare(default, **declared):
+    """A StudySpec field with ``default`` and its Declared metadata."""
+    return dataclasses.field(default=default,
+                             metadata={"declared": Declared(**declared)})
+
+
+def declarations(cls: type | None = None) -> dict[str, Declared]:
+    """Each field of ``cls`` (default StudySpec) with what it declares."""
+    cls = StudySpec if cls is None else cls
+    return {f.name: f.metadata.get("declared", Declared())
+            for f in dataclasses.fields(cls)}
+
+
+def options_of(command: str, cls: type | None = None) -> dict[str, Declared]:
+    """The fields ``command`` ("paper" or "train") takes as options."""
+    return {name: d for name, d in declarations(cls).items()
+            if d.option and command in d.commands}
+
+
+@dataclass(frozen=True)
 class AgentSpec:
     """One agent to train: its group, live cues, training start and seed."""
 
@@ -178,7 +216,8 @@ class StudySpec:
     s4_train_starts: tuple[tuple[float, float], ...] = S4_TRAIN_STARTS
     #: Indices into EVAL_STARTS that are flown (all eight unless a test preset
     #: trims them; 0 and 4 are needed by Fig. 14).
-    eval_starts: tuple[int, ...] = tuple(range(len(EVAL_STARTS)))
+    eval_starts: tuple[int, ...] = declare(tuple(range(len(EVAL_STARTS))),
+                                           added_in=2, before=list(range(8)))
     #: B2, the optimum per start: restarts and Adam iterations (coarse, fine;
     #: None = pilots.optimum's defaults).
     optimum_restarts: int = 32
@@ -186,47 +225,86 @@ class StudySpec:
     optimum_fine_iterations: int | None = None
     #: Training starts head within +-this of +x, in degrees: anywhere on the
     #: circle (beyond the paper, whose S0 start heads along +x: 0 restores it).
-    train_heading_spread_deg: float = 180.0
+    train_heading_spread_deg: float = declare(
+        180.0, option="--train-heading-spread-deg", commands=("paper", "train"),
+        kind="number", metavar="DEG",
+        help="training starts head within +-this of +x, in degrees (0 to 180; 0 = "
+             "the paper's fixed heading)")
     #: The critics' observation (agents.TD3Config.critic): "privileged" (the
     #: 12 cues unmasked and the altitude, glider_jax.SoaringEnv.critic_observation)
     #: or "symmetric" (the actor's own cues, as in the paper).
-    critic: str = "privileged"
+    critic: str = declare(
+        "privileged", added_in=2, before="symmetric", option="--critic",
+        commands=("paper", "train"), choices=CRITICS,
+        help="what the critics see in training: 'privileged' (all 12 cues and the "
+             "altitude; the actor still sees only its own cues) or 'symmetric' "
+             "(the actor's cues, as in the paper)")
     #: The training air (AIRS): "paper" (the Gaussian of eq. 5), "varied" (drawn
     #: per episode, glider_jax.varied_air: domain randomisation, beyond the
     #: paper) or "real" (glider_jax.real_air: a mixture that keeps the paper's
     #: air, with a difficulty ramp and the air in the critic's view;
     #: sweeps.recipe.real_air_env). Validation and evaluation flights fly
     #: the paper's air either way.
-    air: str = "paper"
+    air: str = declare(
+        "paper", added_in=2, before="paper", option="--air", commands=("train",),
+        choices=AIRS,
+        help="training air: 'paper' (the Gaussian, eq. 5), 'varied' (drawn anew "
+             "each episode: 1-3 Gaussian or Gedeon thermals, wind with drift, "
+             "Dryden gusts, cue noise; glider_jax.varied_air) or 'real' (a mixture "
+             "keeping 40 %% the paper's air: Allen, Gaussian and Gedeon thermals, "
+             "wind, von Karman turbulence, cue noise, harder as training goes on; "
+             "the critic sees the drawn air; glider_jax.real_air; with the "
+             "real-air preset's snapshot unless given); validation flies the "
+             "paper's air")
     #: Env steps per critic update (agents.TD3Config.update_every), one for
     #: every preset: 1 (the paper updates every 2 s; at the same wall time 1 s
     #: is ahead for tau + V_w, agents/README.md, One learner), and replay
     #: transitions kept per agent (the replay holds min(buffer_size, total_steps)).
-    update_every: int = 1
-    buffer_size: int = 100_000
+    update_every: int = declare(
+        1, added_in=2, before=1, option="--update-every", commands=("train",),
+        kind="count", metavar="N",
+        help="env steps (1 s each) per critic update; 2 is the paper's 2 s update "
+             "interval and about halves the update cost")
+    buffer_size: int = declare(100_000, added_in=2, before=100_000)
     #: The results' name of the retrained agents: "S4" (the paper's study) or
     #: "B1" (the full combinatorial study, glider-sweep full).
-    group: str = "S4"
+    group: str = declare("S4", added_in=2, before="S4")
     #: Past observations each actor sees beside the present one
     #: (glider_jax.memory.CueMemory, frame stacking of its own cues; beyond the
     #: paper, whose actor sees the present only: 0). With tau alone a memoryless
     #: actor cannot tell the near side of the core from the far one
     #: (agents/README.md, Memory); with two past frames it also sees V_w's trend.
-    memory_frames: int = 2
+    memory_frames: int = declare(
+        2, added_in=2, before=0, option="--memory-frames",
+        commands=("paper", "train"), kind="frames", metavar="N",
+        help="past observations (1 s apart) each actor sees beside the present "
+             "one, its own cues only (frame stacking; 0 = the paper's memoryless "
+             "actor)")
     #: Validation flights per agent when the training heading is drawn: headings
     #: spread evenly over the drawn range (sweeps.stages.select). With 16 the
     #: snapshots' validation R follows their eight-start R more closely than with
     #: 8 (docs/study.md, Snapshot and seed selection).
-    validation_headings: int = 16
+    validation_headings: int = declare(16, added_in=2, before=8)
     #: The learner (LEARNERS): "td3" (agents.TD3Config, the study's) or "shac"
     #: (agents.SHACConfig: short-horizon actor-critic through the simulator's
     #: gradients, sweeps.recipe.shac_config).
-    learner: str = "td3"
+    learner: str = declare(
+        "td3", added_in=2, before="td3", option="--learner", commands=("train",),
+        choices=LEARNERS,
+        help="'td3' (the study's) or 'shac' (short-horizon actor-critic through "
+             "the simulator's gradients, agents.shac; its --steps count every env "
+             f"of an agent: {SHAC_LOG_INTERVAL}, {2 * SHAC_LOG_INTERVAL}, ... "
+             f"{SHAC_CHUNK_STEPS}, then multiples of {SHAC_CHUNK_STEPS}; default "
+             f"{SHAC_STEPS})")
     #: The snapshot each agent keeps (SNAPSHOTS): "best", the one with the
     #: highest validation R in the paper's air (sweeps.stages.select), or "last",
     #: the final chunk's (real air: validation in the paper's air would prefer
     #: snapshots from before the air got hard; docs/robust-run/real-air.md, Q1).
-    snapshot: str = "best"
+    snapshot: str = declare(
+        "best", added_in=3, before="best", option="--snapshot",
+        commands=("paper", "train"), choices=SNAPSHOTS,
+        help="the snapshot each agent keeps: 'best' (highest validation R in the "
+             "paper's air) or 'last' (the final chunk's)")
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg

@@ -94,6 +94,5 @@ def test_train_help_shows_the_paper_presets_defaults(answers):
     text = _flat(answers["train"]["help"])
     paper = PRESETS["paper"]
     for value in (paper.s4_seeds, paper.total_steps, paper.update_every,
-                  paper.memory_frames, paper.critic):
+                  paper.memory_frames, paper.critic, paper.learner, paper.air):
         assert f"(default: {value}, the paper preset's" in text, value
-    assert f"(default: {paper.learner})" in text and f"(default: {paper.air})" in text

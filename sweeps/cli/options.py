@@ -9,10 +9,12 @@ none is copied here.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 
 from sweeps import spec
+from sweeps.errors import UsageError
 
 #: An option group: adds its options to a sub-command's parser.
 OptionGroup = Callable[[argparse.ArgumentParser], None]
@@ -112,43 +114,50 @@ def preset_of(presets: dict[str, spec.StudySpec]) -> OptionGroup:
 
 def paper_overrides(parser: argparse.ArgumentParser) -> None:
     """spec_overrides of glider-sweep paper: each preset keeps its own."""
-    spec_overrides(parser, each_preset)
+    spec_overrides(parser, "paper", each_preset)
 
 
 def train_overrides(parser: argparse.ArgumentParser) -> None:
     """spec_overrides of glider-sweep train: it keeps the paper preset's."""
-    spec_overrides(parser, paper_preset)
+    spec_overrides(parser, "train", paper_preset)
 
 
-def spec_overrides(parser: argparse.ArgumentParser,
-                   default_of: Callable[[str], str]) -> None:
-    """The StudySpec fields a new paper or train run may change; ``default_of``
-    says what each keeps when its option is not given."""
-    parser.add_argument(
-        "--train-heading-spread-deg", type=number, default=None, metavar="DEG",
-        help="training starts head within +-this of +x, in degrees (0 to 180; 0 = "
-             "the paper's fixed heading) (default: "
-             f"{default_of('train_heading_spread_deg')})")
-    parser.add_argument(
-        "--critic", default=None, choices=spec.CRITICS,
-        help="what the critics see in training: 'privileged' (all 12 cues and the "
-             "altitude; the actor still sees only its own cues) or 'symmetric' "
-             f"(the actor's cues, as in the paper) (default: {default_of('critic')})")
-    parser.add_argument(
-        "--snapshot", default=None, choices=spec.SNAPSHOTS,
-        help="the snapshot each agent keeps: 'best' (highest validation R in the "
-             "paper's air) or 'last' (the final chunk's) (default: "
-             f"{default_of('snapshot')})")
-    parser.add_argument(
-        "--memory-frames", type=frames, default=None, metavar="N",
-        help="past observations (1 s apart) each actor sees beside the present "
-             "one, its own cues only (frame stacking; 0 = the paper's memoryless "
-             f"actor) (default: {default_of('memory_frames')})")
+#: The value parsers a StudySpec field may declare (sweeps.spec.Declared.kind).
+KINDS: dict[str, Callable[[str], object]] = {"count": count, "frames": frames,
+                                             "number": number}
+
+
+def spec_overrides(parser: argparse.ArgumentParser, command: str,
+                   default_of: Callable[[str], str],
+                   cls: type | None = None) -> None:
+    """An option for each StudySpec field (of ``cls``, default StudySpec) that
+    declares one for ``command`` (sweeps.spec.declare); ``default_of`` says
+    what each keeps when its option is not given."""
+    for name, d in spec.options_of(command, cls).items():
+        parser.add_argument(
+            d.option, dest=name, default=None, choices=d.choices,
+            type=KINDS[d.kind] if d.kind else None, metavar=d.metavar,
+            help=f"{d.help} (default: {default_of(name)})")
+
+
+def with_spec_options(study: spec.StudySpec, args: argparse.Namespace,
+                      command: str) -> spec.StudySpec:
+    """``study`` with each StudySpec option of ``command`` that was given
+    (sweeps.spec.options_of); a value the spec refuses is an error naming the
+    option."""
+    for name, declared in spec.options_of(command).items():
+        value = getattr(args, name, None)
+        if value is None:
+            continue
+        try:
+            study = dataclasses.replace(study, **{name: value})
+        except ValueError as err:
+            raise UsageError(f"{declared.option}: {err}") from err
+    return study
 
 
 def train_options(parser: argparse.ArgumentParser) -> None:
     """glider-sweep train's own options: which agents, where, how long, and how."""
-    paper = spec.PRESETS["paper"]
     x, y = spec.S0_TRAIN_START
     parser.add_argument("--cues", default=None, metavar="NAMES",
                         help="the live cues, names joined by ',' (e.g. tau,V_w), "
@@ -163,30 +172,6 @@ def train_options(parser: argparse.ArgumentParser) -> None:
                         help="training start in m (north, east); write "
                              f"--train-start={x:g},{y:g} for negative values "
                              f"(default: {x:g},{y:g})")
-    parser.add_argument("--update-every", type=count, default=None, metavar="N",
-                        help="env steps (1 s each) per critic update; 2 is the "
-                             "paper's 2 s update interval and about halves the "
-                             f"update cost (default: {paper_preset('update_every')})")
-    parser.add_argument("--air", default=None, choices=spec.AIRS,
-                        help="training air: 'paper' (the Gaussian, eq. 5), "
-                             "'varied' (drawn anew each episode: 1-3 Gaussian or "
-                             "Gedeon thermals, wind with drift, Dryden gusts, cue "
-                             "noise; glider_jax.varied_air) or 'real' (a mixture "
-                             "keeping 40 %% the paper's air: Allen, Gaussian and "
-                             "Gedeon thermals, wind, von Karman turbulence, cue "
-                             "noise, harder as training goes on; the critic sees "
-                             "the drawn air; glider_jax.real_air; with the "
-                             "real-air preset's update interval and snapshot "
-                             "unless given); validation flies the "
-                             f"paper's air (default: {paper.air})")
-    log, chunk = spec.SHAC_LOG_INTERVAL, spec.SHAC_CHUNK_STEPS
-    parser.add_argument("--learner", default=None, choices=spec.LEARNERS,
-                        help="'td3' (the study's) or 'shac' (short-horizon "
-                             "actor-critic through the simulator's gradients, "
-                             "agents.shac; its --steps count every env of an "
-                             f"agent: {log}, {2 * log}, ... {chunk}, then multiples"
-                             f" of {chunk}; default {spec.SHAC_STEPS}) (default: "
-                             f"{paper.learner})")
 
 
 def evaluate_options(parser: argparse.ArgumentParser) -> None:

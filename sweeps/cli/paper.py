@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 import time
 from pathlib import Path
 
+from sweeps.cli import options
 from sweeps.distributed import is_main
 from sweeps.errors import UsageError
 from sweeps.spec import StudySpec, preset
@@ -37,19 +37,7 @@ def _spec(args: argparse.Namespace) -> StudySpec:
             spec = StudySpec.from_dict(own)
         except ValueError as err:
             raise UsageError(f"{args.resume / MANIFEST}: {err}") from err
-    if args.train_heading_spread_deg is not None:
-        try:
-            spec = dataclasses.replace(
-                spec, train_heading_spread_deg=args.train_heading_spread_deg)
-        except ValueError as err:
-            raise UsageError(f"--train-heading-spread-deg: {err}") from err
-    if args.critic is not None:
-        spec = dataclasses.replace(spec, critic=args.critic)
-    if args.memory_frames is not None:
-        spec = dataclasses.replace(spec, memory_frames=args.memory_frames)
-    if args.snapshot is not None:
-        spec = dataclasses.replace(spec, snapshot=args.snapshot)
-    return spec
+    return options.with_spec_options(spec, args, "paper")
 
 
 def cmd_paper(args: argparse.Namespace) -> None:

@@ -10,18 +10,17 @@ from pathlib import Path
 
 import agents
 from glider_jax import CUE_NAMES
+from sweeps.cli import options
 from sweeps.distributed import is_main
 from sweeps.errors import UsageError
 from sweeps.recipe import learner_config, learner_preset
-from sweeps.spec import S0_TRAIN_START, StudySpec, cue_label, preset
+from sweeps.spec import S0_TRAIN_START, StudySpec, cue_label, options_of, preset
 from sweeps.storage.rundir import MANIFEST, RunDir
 from sweeps.study import run_train
 
 COMMAND = "train"
 #: The options that define a new run (a resumed run keeps its own).
-SPEC_OPTIONS = ("cues", "seeds", "steps", "train_start", "critic",
-                "train_heading_spread_deg", "air", "update_every", "memory_frames",
-                "learner", "snapshot")
+SPEC_OPTIONS = ("cues", "seeds", "steps", "train_start", *options_of(COMMAND))
 
 
 def parse_cue_set(text: str) -> tuple[str, ...]:
@@ -72,20 +71,12 @@ def train_spec(args: argparse.Namespace) -> StudySpec:
     steps, chunk = _steps(args, base)
     start = (S0_TRAIN_START if args.train_start is None
              else parse_train_start(args.train_start))
-    seeds = args.seeds or base.s4_seeds
-    critic = args.critic or base.critic
-    spread = (base.train_heading_spread_deg if args.train_heading_spread_deg is None
-              else args.train_heading_spread_deg)
+    spec = dataclasses.replace(
+        base, preset=COMMAND, total_steps=steps, chunk_steps=chunk, s0_seeds=0,
+        s4_seeds=args.seeds or base.s4_seeds, s4_combos=(parse_cue_set(args.cues),),
+        s4_train_starts=(start,))
+    spec = options.with_spec_options(spec, args, COMMAND)
     try:
-        spec = dataclasses.replace(
-            base, preset=COMMAND, total_steps=steps, chunk_steps=chunk, s0_seeds=0,
-            s4_seeds=seeds, s4_combos=(parse_cue_set(args.cues),),
-            s4_train_starts=(start,), train_heading_spread_deg=spread, critic=critic,
-            air=args.air or base.air,
-            update_every=args.update_every or base.update_every,
-            memory_frames=(base.memory_frames if args.memory_frames is None
-                           else args.memory_frames), learner=learner,
-            snapshot=args.snapshot or base.snapshot)
         agents.validate_config(learner_config(spec))  # before anything is written
     except ValueError as err:
         raise UsageError(str(err)) from err

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from sweeps.spec import declarations
 from sweeps.storage.results import to_json, write_npz
 
 #: 1: the first runs (no number written); 2: whole specs and configs, typed
@@ -79,14 +80,18 @@ BESIDE = "beside.json"
 #: The lock a command holds on the folder it writes (sweeps.storage.lock).
 RUN_LOCK = ".lock"
 
-#: Study-spec fields by the schema that added them -> the value the older runs
-#: that lack them ran with (sweeps.spec.StudySpec has today's defaults).
-SPEC_ADDED_IN: dict[int, dict[str, Any]] = {
-    2: {"eval_starts": list(range(8)), "critic": "symmetric", "air": "paper",
-        "update_every": 1, "buffer_size": 100_000, "group": "S4",
-        "memory_frames": 0, "validation_headings": 8, "learner": "td3"},
-    3: {"snapshot": "best"},
-}
+def spec_added_in(cls: type | None = None) -> dict[int, dict[str, Any]]:
+    """Study-spec fields by the schema that added them -> the value the older
+    runs that lack them ran with, as each field of ``cls`` (default StudySpec)
+    declares it (sweeps.spec.declare)."""
+    out: dict[int, dict[str, Any]] = {}
+    for name, d in declarations(cls).items():
+        if d.added_in > 1:
+            out.setdefault(d.added_in, {})[name] = d.before
+    return dict(sorted(out.items()))
+
+
+SPEC_ADDED_IN: dict[int, dict[str, Any]] = spec_added_in()
 #: What a schema-1 spec may lack, and a schema-2 spec.
 SPEC_ADDED_LATER: dict[str, Any] = {
     k: v for fields in SPEC_ADDED_IN.values() for k, v in fields.items()}
