@@ -1,4 +1,4 @@
-"""sweeps/experiments/alpha_protection_probe.py wraps closed_loop's derivative to
+"""research/alpha_protection_probe.py wraps closed_loop's derivative to
 add its protection: below the threshold it must be the original exactly, and
 above it the original with the pitch setpoint lowered by the gain times the
 excess (alpha from the body velocity in still air, independent of the probe's)."""
@@ -17,7 +17,7 @@ from glider_jax.state import flight_to_components
 from glider_jax.trim import trim_glide
 
 PROBE = (Path(__file__).resolve().parents[1]
-         / "sweeps/experiments/alpha_protection_probe.py")
+         / "research/alpha_protection_probe.py")
 DEG = math.pi / 180.0
 
 

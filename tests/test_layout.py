@@ -18,9 +18,13 @@ ROOT = Path(__file__).resolve().parents[1]
 #: package -> (forbidden top-level packages, allowed modules of otherwise
 #: forbidden packages)
 RULES = {
-    "glider_jax": ({"agents", "pilots", "sweeps"}, set()),
-    "agents": ({"glider_jax", "pilots", "sweeps"}, set()),
-    "pilots": ({"agents", "sweeps"}, {"agents.acting", "agents.contract"}),
+    "glider_jax": ({"agents", "pilots", "sweeps", "research"}, set()),
+    "agents": ({"glider_jax", "pilots", "sweeps", "research"}, set()),
+    "pilots": ({"agents", "sweeps", "research"}, {"agents.acting", "agents.contract"}),
+    # the product never imports the research probes (research/README.md)
+    "sweeps": ({"research", "benchmarks", "tests"}, set()),
+    # research/ uses the product as a user would, from the installed package
+    "research": ({"benchmarks", "tests"}, set()),
 }
 
 
@@ -92,8 +96,6 @@ SWEEPS_ROOMS: dict[str, set[str]] = {
               "analysis"},
     "full_study": {"errors", "spec", "recipe", "distributed", "storage", "stages",
                    "analysis", "study"},
-    "experiments": {"errors", "spec", "recipe", "distributed", "storage", "stages",
-                    "analysis", "saved"},
     "cli": {"errors", "spec", "recipe", "distributed", "storage", "stages",
             "analysis", "study", "full_study", "saved", "cli"},
     "__init__": {"saved"},

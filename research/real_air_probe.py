@@ -2,9 +2,9 @@
 every snapshot in S5's conditions (the committed robust run's air and B2) and in
 draws of the training air (per kind, with why flights end).
 
-    python sweeps/experiments/real_air_probe.py OUT --air real --cues all \
+    python research/real_air_probe.py OUT --air real --cues all \
         --seeds 4 --steps 35000 [--p-paper 0.4 --ramp 20000 --critic-air ...]
-    python sweeps/experiments/real_air_probe.py OUT --baseline docs/paper-run
+    python research/real_air_probe.py OUT --baseline docs/paper-run
 
 The distribution's fields are flags (``--p-gedeon``, ``--w0 LOW,HIGH``, ``--radius``,
 ``--p-paper-turb``, ...): ``--p-paper 0 --p-allen 0 --p-gedeon 0 --max-thermals 1

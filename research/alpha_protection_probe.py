@@ -1,7 +1,7 @@
 """Issue 23's research probe: does an alpha protection in the inner loop let the
 real-air agents through moderate turbulence? No retraining.
 
-    python sweeps/experiments/alpha_protection_probe.py ALPHA_P_DEG K [RUN]
+    python research/alpha_protection_probe.py ALPHA_P_DEG K [RUN]
 
 Flies RUN's S0 agents (default docs/real-air-run) from S5's eight starts in five of
 its conditions, with the attitude controller's pitch setpoint lowered by
