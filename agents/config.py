@@ -8,16 +8,14 @@ a batch of them (call ``make_train`` inside the mapped function).
 from __future__ import annotations
 
 import dataclasses
-import json
 from typing import Any
 
 import jax
 import numpy as np
 from flax import struct
 
-
-def _static(default: Any) -> Any:
-    return struct.field(pytree_node=False, default=default)
+from agents.config_checks import config_to_dict, fingerprint
+from agents.config_checks import static as _static
 
 
 @struct.dataclass
@@ -106,23 +104,7 @@ class TD3Config:
 
     def fingerprint(self) -> str:
         """A canonical JSON string identifying this configuration."""
-        return json.dumps(self.to_dict(), sort_keys=True)
-
-
-def config_to_dict(config: Any) -> dict[str, Any]:
-    """A learner config dataclass as plain JSON: every field, tuples as lists,
-    array leaves as nested lists, traced leaves (inside a vmap) as "<traced>"."""
-    out = {}
-    for f in dataclasses.fields(config):
-        v = getattr(config, f.name)
-        if isinstance(v, jax.core.Tracer):
-            v = "<traced>"
-        elif isinstance(v, tuple):
-            v = list(v)
-        elif not isinstance(v, bool | int | float | type(None) | str):
-            v = np.asarray(v).tolist()
-        out[f.name] = v
-    return out
+        return fingerprint(self)
 
 
 def stack_configs(configs: list[TD3Config]) -> TD3Config:

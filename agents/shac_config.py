@@ -11,21 +11,24 @@ APG (brax/training/agents/apg) uses the same horizon, clip and Adam betas.
 
 from __future__ import annotations
 
-import json
-import math
 from typing import Any
 
-import jax
-import numpy as np
 from flax import struct
 
-from agents.config import config_to_dict
-from agents.contract import Env, has_critic_observation
-from agents.validate import checked_params
-
-
-def _static(default: Any) -> Any:
-    return struct.field(pytree_node=False, default=default)
+from agents.config_checks import (
+    NON_NEGATIVE,
+    POSITIVE,
+    Range,
+    check_chunk_steps,
+    check_ranges,
+    check_static,
+    checked_params,
+    config_to_dict,
+    fail,
+    fingerprint,
+)
+from agents.config_checks import static as _static
+from agents.contract import Env
 
 
 @struct.dataclass
@@ -102,83 +105,45 @@ class SHACConfig:
         return config_to_dict(self)
 
     def fingerprint(self) -> str:
-        return json.dumps(self.to_dict(), sort_keys=True)
+        return fingerprint(self)
 
 
-CRITICS = ("symmetric", "privileged")
-# field -> (low, high, low_inclusive, high_inclusive)
-_RANGES: dict[str, tuple[float, float, bool, bool]] = {
-    "actor_lr": (0.0, math.inf, False, False),
-    "critic_lr": (0.0, math.inf, False, False),
+#: SHACConfig's numeric leaves and their ranges.
+RANGES: dict[str, Range] = {
+    "actor_lr": POSITIVE,
+    "critic_lr": POSITIVE,
     "gamma": (0.0, 1.0, True, True),
     "lam": (0.0, 1.0, True, False),
     "target_alpha": (0.0, 1.0, True, False),
-    "grad_clip": (0.0, math.inf, False, False),
-    "reward_scale": (0.0, math.inf, False, False),
-    "action_noise": (0.0, math.inf, True, False),
-    "survival_scale": (0.0, math.inf, False, False),
+    "grad_clip": POSITIVE,
+    "reward_scale": POSITIVE,
+    "action_noise": NON_NEGATIVE,
+    "survival_scale": POSITIVE,
 }
 
 
-def _fail(name: str, value: Any, allowed: str) -> None:
-    raise ValueError(f"SHACConfig.{name} = {value!r} is invalid; allowed: {allowed}")
-
-
-def _check_numeric(config: SHACConfig) -> None:
-    """Every concrete numeric leaf (elementwise for arrays) within _RANGES."""
-    for name, (lo, hi, lo_in, hi_in) in _RANGES.items():
-        value = getattr(config, name)
-        if isinstance(value, jax.core.Tracer):
-            continue  # mapped hyper-parameters: the caller checks them unbatched
-        v = np.asarray(value, dtype=np.float64)
-        ok = ~np.isnan(v) & ((v >= lo) if lo_in else (v > lo))
-        ok &= (v <= hi) if hi_in else (v < hi)
-        if not np.all(ok):
-            _fail(name, value, f"{'[' if lo_in else '('}{lo:g}, {hi:g}"
-                               f"{']' if hi_in else ')'}")
-
-
-def _check_int(name: str, value: Any, lo: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        _fail(name, value, "an integer")
-    if value < lo:
-        _fail(name, value, f"integers >= {lo}")
-
-
-def _check_sizes(c: SHACConfig) -> None:
-    """Counts are positive integers and the windows tile rows, rows the run."""
-    for name in ("num_envs", "horizon", "critic_epochs", "critic_minibatches",
-                 "total_steps", "log_interval"):
-        _check_int(name, getattr(c, name), 1)
-    _check_int("stagger_steps", c.stagger_steps, 0)
-    if c.window_steps % c.critic_minibatches:
-        _fail("critic_minibatches", c.critic_minibatches,
-              f"a divisor of num_envs x horizon = {c.window_steps}")
-    if c.log_interval % c.window_steps:
-        _fail("log_interval", c.log_interval,
-              f"a multiple of num_envs x horizon = {c.window_steps}")
-    if c.total_steps % c.log_interval:
-        _fail("total_steps", c.total_steps,
-              f"a multiple of log_interval = {c.log_interval}")
+def _check_numeric(c: SHACConfig) -> None:
+    check_ranges(c, RANGES)
 
 
 def _check_static(c: SHACConfig) -> None:
-    """The static fields: sizes, schedule, critic kind, flags, widths."""
-    _check_sizes(c)
-    fraction = c.lr_final_fraction
-    if fraction is not None and (isinstance(fraction, bool) or not isinstance(
-            fraction, int | float) or not 0.0 < fraction <= 1.0):
-        _fail("lr_final_fraction", fraction, "None or a number in (0, 1]")
-    if c.critic not in CRITICS:
-        _fail("critic", c.critic, " or ".join(map(repr, CRITICS)))
-    for name in ("normalize_obs", "remat"):
-        if not isinstance(getattr(c, name), bool):
-            _fail(name, getattr(c, name), "True or False")
-    for name in ("actor_hidden", "critic_hidden"):
-        sizes = getattr(c, name)
-        if not isinstance(sizes, tuple) or not all(
-                isinstance(s, int) and s >= 1 for s in sizes):
-            _fail(name, sizes, "a tuple of positive integers")
+    """Counts, schedule, critic, flags and widths; the windows tile a metrics
+    row and the rows the run."""
+    check_static(c, ints={"num_envs": 1, "horizon": 1, "critic_epochs": 1,
+                          "critic_minibatches": 1, "total_steps": 1,
+                          "log_interval": 1, "stagger_steps": 0},
+                 flags=("normalize_obs", "remat"),
+                 widths=("actor_hidden", "critic_hidden"),
+                 fractions=("lr_final_fraction",))
+    if c.window_steps % c.critic_minibatches:
+        fail(c, "critic_minibatches", c.critic_minibatches,
+             f"a divisor of num_envs x horizon = {c.window_steps}")
+    if c.log_interval % c.window_steps:
+        fail(c, "log_interval", c.log_interval,
+             f"a multiple of num_envs x horizon = {c.window_steps}")
+    if c.total_steps % c.log_interval:
+        fail(c, "total_steps", c.total_steps,
+             f"a multiple of log_interval = {c.log_interval}")
 
 
 def validate_shac_config(config: SHACConfig, env: Env | None = None,
@@ -192,20 +157,8 @@ def validate_shac_config(config: SHACConfig, env: Env | None = None,
     """
     checked_params(config, SHACConfig, (_check_numeric, _check_static), env,
                    env_params)
-    if env is not None and config.privileged_critic and not has_critic_observation(
-            env):
-        _fail("critic", config.critic,
-              f"'symmetric' for {type(env).__name__}, which has no "
-              "critic_observation (agents/contract.py PrivilegedEnv)")
 
 
 def validate_shac_chunk_steps(config: SHACConfig, chunk_steps: int) -> None:
     """chunk_steps must be a multiple of log_interval that divides total_steps."""
-    if (not isinstance(chunk_steps, int | np.integer)
-            or chunk_steps < config.log_interval
-            or chunk_steps % config.log_interval
-            or config.total_steps % chunk_steps):
-        raise ValueError(
-            f"chunk_steps = {chunk_steps!r} is invalid; allowed: a multiple of "
-            f"log_interval = {config.log_interval} that divides total_steps = "
-            f"{config.total_steps}")
+    check_chunk_steps(config, chunk_steps)

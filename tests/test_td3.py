@@ -143,7 +143,7 @@ def test_buffer_stores_final_obs_at_truncation(chunked_and_single):
 BAD = [
     (dict(batch_size=600), "batch_size", "600", "at most buffer_size = 500"),
     (dict(learning_rate=-1e-3), "learning_rate", "-0.001", "(0, inf)"),
-    (dict(policy_delay=0), "policy_delay", "0", "[1,"),
+    (dict(policy_delay=0), "policy_delay", "0", ">= 1"),
     (dict(tau=0.0), "tau", "0.0", "(0, 1]"),
     (dict(tau=1.5), "tau", "1.5", "(0, 1]"),
     (dict(gamma=1.2), "gamma", "1.2", "[0, 1]"),
