@@ -17,7 +17,6 @@ from agents.checkpoint import (
     restore_checkpoint,
     save_checkpoint,
 )
-from agents.config import TD3Config, stack_configs
 from agents.contract import (
     Env,
     PrivilegedEnv,
@@ -34,10 +33,11 @@ from agents.learners import (
     make_train_chunks,
     validate_config,
 )
-from agents.replay import Replay, replay_nbytes
-from agents.shac import SHACState
-from agents.shac_config import SHACConfig
-from agents.td3 import TrainState
+from agents.shac.config import SHACConfig
+from agents.shac.loop import SHACState
+from agents.td3.config import TD3Config, stack_configs
+from agents.td3.replay import Replay, replay_nbytes
+from agents.td3.update import TrainState
 
 __all__ = [
     "CheckpointError",

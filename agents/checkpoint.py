@@ -29,9 +29,9 @@ import orbax.checkpoint as ocp
 
 from agents.contract import Env
 from agents.learners import LearnerConfig, learner_name
-from agents.replay import replay_cleared
-from agents.shac import Ctx, init_shac_state
-from agents.td3 import Nets, TrainState, init_state
+from agents.shac.loop import Ctx, init_shac_state
+from agents.td3.replay import replay_cleared
+from agents.td3.update import Nets, TrainState, init_state
 
 META = "td3_meta.json"
 FORMAT = "glider-jax-td3/1"

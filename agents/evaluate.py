@@ -19,9 +19,10 @@ from flax import struct
 
 from agents import acting
 from agents.contract import Env
+from agents.keys import raw_key
 from agents.networks import Actor
 from agents.spaces import Scaling
-from agents.td3 import TrainState, raw_key
+from agents.td3.update import TrainState
 
 
 @struct.dataclass

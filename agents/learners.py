@@ -1,15 +1,15 @@
-"""One entry point for both learners: TD3 (agents.train) for a TD3Config, SHAC
-(agents.shac) for a SHACConfig; the config's type picks the learner."""
+"""One entry point for both learners: TD3 (agents/td3/) for a TD3Config, SHAC
+(agents/shac/) for a SHACConfig; the config's type picks the learner."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from agents import shac, train
-from agents.config import TD3Config
+from agents import shac, td3
 from agents.contract import Env
-from agents.shac_config import SHACConfig, validate_shac_config
-from agents.validate import validate_config as validate_td3_config
+from agents.shac import SHACConfig, validate_shac_config
+from agents.td3 import TD3Config
+from agents.td3 import validate_config as validate_td3_config
 
 LearnerConfig = TD3Config | SHACConfig
 #: Learner names (as the study's spec and manifest record them) -> config type.
@@ -26,7 +26,7 @@ def learner_name(config: LearnerConfig) -> str:
 
 
 def _module(config: LearnerConfig):
-    return shac if learner_name(config) == "shac" else train
+    return shac if learner_name(config) == "shac" else td3
 
 
 def validate_config(config: LearnerConfig, env: Env | None = None,

@@ -51,7 +51,7 @@ def make_scaling(obs_space: Any, act_space: Any, normalize_obs: bool) -> Scaling
 def window_scaling(obs_space: Any, act_space: Any, normalize_obs: bool, *,
                    frames: int, last_action: bool, head_space: Any = None
                    ) -> Scaling:
-    """make_scaling's rule for a window (agents/replay.py): the head
+    """make_scaling's rule for a window (agents/td3/replay.py): the head
     (head_space, default obs_space; a privileged critic's own observation),
     ``frames`` past observations of obs_space and, with last_action, the last
     normalised action, whose bounds are [-1, 1]."""

@@ -1,4 +1,4 @@
-"""Bytes per stored step and the cost of a sample: agents/replay.py (each step
+"""Bytes per stored step and the cost of a sample: agents/td3/replay.py (each step
 once, windows rebuilt at sampling) against the layout it replaced (a row per
 transition holding the actor's and critic's windows of o and o').
 
@@ -19,7 +19,7 @@ import time
 import jax
 import jax.numpy as jnp
 
-from agents.replay import ReplayStep, replay_add, replay_gather, replay_init
+from agents.td3.replay import ReplayStep, replay_add, replay_gather, replay_init
 
 OBS, ACT = 12, 2
 #: critic observations: the paper's air (12 cues + altitude) and real air

@@ -27,7 +27,7 @@ def main() -> None:
     import jax.numpy as jnp
     import numpy as np
 
-    from agents import shac
+    from agents.shac import loop as shac
     from benchmarks.learners import study_spec
     from sweeps.recipe import shac_config, train_params, training_env
 

@@ -4,7 +4,7 @@
 
 The study's SHAC setup for all 12 cues (benchmarks.learners.study_spec), one
 window of --envs envs x --horizon agent steps: the actor loss and its gradient
-(jax.value_and_grad of agents.shac.actor_loss), jitted, timed as the median of
+(jax.value_and_grad of agents.shac.loop.actor_loss), jitted, timed as the median of
 --repeats calls after the compile. Four variants, in this process:
 
 - SHACConfig.remat (jax.checkpoint of each agent step) on or off;
@@ -34,7 +34,7 @@ def main() -> None:
     import jax.numpy as jnp
     import numpy as np
 
-    from agents import shac
+    from agents.shac import loop as shac
     from benchmarks.learners import study_spec
     from sweeps.recipe import shac_config, train_params, training_env
 

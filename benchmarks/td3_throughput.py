@@ -149,8 +149,8 @@ def _updates_only(cfg, env, params, steps: int):
     buffer, without env steps or buffer adds: what sbx's train() times."""
     import jax
 
-    from agents.replay import replay_gather
-    from agents.td3 import Nets, actor_update, critic_update
+    from agents.td3.replay import replay_gather
+    from agents.td3.update import Nets, actor_update, critic_update
 
     nets = Nets(cfg, env.action_space(params).shape[0])
     pd, batch = cfg.policy_delay, cfg.batch_size

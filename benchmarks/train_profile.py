@@ -35,8 +35,8 @@ import jax
 import jax.numpy as jnp
 
 import agents
-from agents.replay import ReplayStep, replay_add, replay_gather
-from agents.td3 import Nets, actor_update, critic_update
+from agents.td3.replay import ReplayStep, replay_add, replay_gather
+from agents.td3.update import Nets, actor_update, critic_update
 from glider_jax import SoaringEnv
 from sweeps.recipe import td3_config, train_params
 from sweeps.spec import FULL_PRESETS, PRESETS

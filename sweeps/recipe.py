@@ -89,7 +89,7 @@ def flight_env(spec: StudySpec):
 def policy_env(spec: StudySpec):
     """The env the spec's learner trains its policy on in the paper's air:
     SoaringEnv for TD3, whose policy keeps its own window of past frames
-    (TD3Config.history_frames, agents/replay.py), flight_env for SHAC."""
+    (TD3Config.history_frames, agents/td3/replay.py), flight_env for SHAC."""
     return SoaringEnv() if spec.learner == "td3" else flight_env(spec)
 
 

@@ -17,8 +17,8 @@ from pendulum_env import PendulumEnv, PrivilegedPendulumEnv
 from test_td3_helpers import assert_trees_equal, tiny_config
 
 import agents
-from agents.replay import Transition, replay_gather
-from agents.td3 import Nets, actor_update, init_state, td_target
+from agents.td3.replay import Transition, replay_gather
+from agents.td3.update import Nets, actor_update, init_state, td_target
 from glider_jax import (
     CRITIC_EXTRAS,
     CUE_NAMES,
@@ -80,7 +80,7 @@ def test_same_draws_for_both_critics(trained):
     assert_trees_equal(sym.env_state, priv.env_state)  # the same uniform keys
 
 
-def _stored(state) -> agents.replay.Transition:
+def _stored(state) -> agents.td3.replay.Transition:
     """The first agent's 500 steps as the update reads them."""
     replay = jax.tree.map(lambda x: x[0], state.buffer)
     return jax.tree.map(np.asarray, replay_gather(replay, jnp.arange(500)))

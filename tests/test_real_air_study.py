@@ -32,7 +32,7 @@ def test_real_air_training_env_shows_the_critic_the_air_and_td3_keeps_the_memory
     spec = PRESETS["real-air"]
     env = training_env(spec)
     assert isinstance(env, RealAirEnv)
-    # TD3 keeps the actors' two past frames itself (agents/replay.py)
+    # TD3 keeps the actors' two past frames itself (agents/td3/replay.py)
     assert isinstance(env.inner, SoaringEnv)
     config = td3_config(spec)
     assert config.history_frames == 2 and not config.history_last_action

@@ -1,4 +1,4 @@
-"""The replay that stores each step once (agents/replay.py) against a
+"""The replay that stores each step once (agents/td3/replay.py) against a
 hand-built reference: frame stacking written out step by step in Python as
 CueMemory's docstring states it (at a reset the past frames repeat the first
 observation and the last action is zero; at an episode's end the final
@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from agents.replay import (
+from agents.td3.replay import (
     ReplayStep,
     policy_window,
     replay_add,

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import agents
-from agents import shac
-from agents.shac_config import SHACConfig
+from agents.shac import loop as shac
+from agents.shac.config import SHACConfig
 from tests.shac_env import CartEnv
 
 SMALL = dict(total_steps=64, num_envs=4, horizon=8, log_interval=32,

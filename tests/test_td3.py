@@ -12,9 +12,9 @@ from test_td3_helpers import ENV, PARAMS, CountEnv, tiny_config
 
 import agents
 from agents.checkpoint import abstract_state
-from agents.replay import Transition, replay_gather
 from agents.spaces import make_scaling
-from agents.td3 import Nets, init_state, td_target
+from agents.td3.replay import Transition, replay_gather
+from agents.td3.update import Nets, init_state, td_target
 
 GIB = 1024**3
 

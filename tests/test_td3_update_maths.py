@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 from test_td3_helpers import ENV, PARAMS, CountEnv, tiny_config
 
-from agents.replay import Transition, replay_gather, replay_init
 from agents.spaces import make_scaling
-from agents.td3 import Nets, actor_update, critic_update, init_state, td_target
-from agents.train import ActionDraws, _env_step
+from agents.td3.loop import ActionDraws, _env_step
+from agents.td3.replay import Transition, replay_gather, replay_init
+from agents.td3.update import Nets, actor_update, critic_update, init_state, td_target
 
 GAMMA, TAU = 0.9, 0.2
 POLICY_NOISE, NOISE_CLIP = 0.2, 0.5
@@ -268,7 +268,7 @@ def test_lr_final_fraction_falls_linearly_over_the_updates():
     import optax
 
     import agents
-    from agents.td3 import _rate
+    from agents.td3.update import _rate
 
     config = agents.TD3Config(total_steps=4000, learning_starts=1000,
                               learning_rate=1e-3, lr_final_fraction=0.1)

@@ -116,7 +116,7 @@ class BatchTrainer:
 
 def _refuse_lost_finals(trainer: BatchTrainer, state) -> None:
     """Stop (before the chunk is saved) if any agent's replay overwrote the
-    final observation of a truncated step it still holds (agents/replay.py)."""
+    final observation of a truncated step it still holds (agents/td3/replay.py)."""
     replay = getattr(state, "buffer", None)
     if replay is None:
         return

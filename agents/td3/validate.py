@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from agents.config import TD3Config
 from agents.config_checks import (
     CRITICS,
     NON_NEGATIVE,
@@ -19,7 +18,8 @@ from agents.config_checks import (
     fail,
 )
 from agents.contract import Env
-from agents.replay import MAX_FRAMES
+from agents.td3.config import TD3Config
+from agents.td3.replay import MAX_FRAMES
 
 __all__ = ["CRITICS", "validate_chunk_steps", "validate_config"]
 

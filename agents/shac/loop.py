@@ -36,14 +36,14 @@ import optax
 from flax import struct
 
 from agents.contract import FINAL_CRITIC_OBSERVATION, Env, has_break_margins
+from agents.keys import raw_key
 from agents.networks import MLP, Actor
-from agents.shac_config import (
+from agents.shac.config import (
     SHACConfig,
     validate_shac_chunk_steps,
     validate_shac_config,
 )
 from agents.spaces import Scaling, make_scaling
-from agents.td3 import raw_key
 
 Metrics = dict[str, jax.Array]
 

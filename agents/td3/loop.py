@@ -19,7 +19,7 @@ update_every)::
               _env_step x ue          act (uniform during warm-up, else
                                       pi(window) + noise), env.step
                                       (auto-reset), store the step once
-                                      (agents/replay.py), count finished
+                                      (agents/td3/replay.py), count finished
                                       episodes
             _update_critic          gather a batch (windows rebuilt), one
                                     critic update (eq. 9)
@@ -45,16 +45,16 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from agents.config import TD3Config
 from agents.contract import FINAL_CRITIC_OBSERVATION, Env
-from agents.replay import (
+from agents.td3.config import TD3Config
+from agents.td3.replay import (
     ReplayStep,
     Transition,
     replay_add,
     replay_gather,
     window_step,
 )
-from agents.td3 import (
+from agents.td3.update import (
     CriticStats,
     Nets,
     TrainState,
@@ -62,7 +62,7 @@ from agents.td3 import (
     critic_update,
     init_state,
 )
-from agents.validate import validate_chunk_steps, validate_config
+from agents.td3.validate import validate_chunk_steps, validate_config
 
 #: The public metrics: name -> array, one row per block.
 Metrics = dict[str, jax.Array]

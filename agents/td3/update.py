@@ -9,11 +9,12 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from agents.config import TD3Config
 from agents.contract import Env
+from agents.keys import raw_key
 from agents.networks import Actor, Critic, TwinCritic, first_head
-from agents.replay import Replay, Transition, policy_window, replay_init
 from agents.spaces import Scaling, window_scaling
+from agents.td3.config import TD3Config
+from agents.td3.replay import Replay, Transition, policy_window, replay_init
 
 
 @struct.dataclass
@@ -21,7 +22,7 @@ class TrainState:
     """Everything one agent needs to continue training (a pytree of arrays).
 
     actor/critic params and their targets, Adam states, the replay
-    (agents/replay.py: each step once, the policy's windows rebuilt from it),
+    (agents/td3/replay.py: each step once, the policy's windows rebuilt from it),
     the env state and current observation (the env's, one step; the policy
     acts on its window, ``acting_obs``), the rng key (raw uint32 (2,)), the
     env step count, the running (unscaled) return of the current episode and
@@ -70,13 +71,6 @@ def _rate(config: TD3Config, updates: int):
     return optax.linear_schedule(
         config.learning_rate, config.learning_rate * config.lr_final_fraction,
         max(updates, 1))
-
-
-def raw_key(key: jax.Array) -> jax.Array:
-    """A raw uint32 key from either a typed key or a raw one."""
-    if jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
-        return jax.random.key_data(key)
-    return key
 
 
 def init_state(config: TD3Config, nets: Nets, env: Env, env_params: Any,
