@@ -24,9 +24,13 @@ Small-scale cut: |k| < 2 pi / min_wavelength_m, with the wing's span as the
 default wavelength (docs/conventions.md, Turbulence): a wing averages eddies
 shorter than its span (the span average's first zero is at the wavelength b), and
 without a cut the path derivative a_w of a von Karman field has no finite
-variance (its spectrum grows as k^(1/3)). The modes' |k| are stratified (one in
-each of M equal-probability bands of the cut spectrum), so the statistics of every
-cue are those of the cut spectrum whatever M (tests/test_turbulence.py).
+variance (its spectrum grows as k^(1/3)). The modes are stratified in log k: one
+in each of M bands equally spaced in log k from kL = 0.01 to the cut, its |k|
+drawn from the spectrum within its band and its amplitude carrying its band's
+energy. Every cue's statistics are then those of the cut spectrum (in
+expectation, whatever M), and the small scales that carry a_w and tau get a
+share of the modes that grows with M, so a flight's std of a_w and tau settles
+at the mode counts flown (tests/test_turbulence.py).
 
 What it leaves out: anisotropy (MIL-F-8785C's sigma_u > sigma_w and L_u > L_w at
 low altitude: the horizontal gusts here are those of the vertical component's
@@ -106,13 +110,32 @@ def energy_fraction_below(k_max_l) -> jax.Array:
                       jnp.asarray(_CDF, jnp.float32))
 
 
+#: The lowest band's edge, kL: the von Karman energy below it (a share of about
+#: 1e-6, as E grows as (kL)^4) goes to the lowest band.
+LOWEST_KL = 0.1
+
+
+def _band_edges(n_modes: int, k_max_l: float) -> tuple[jax.Array, jax.Array]:
+    """(lower, upper) energy CDF of M bands equally spaced in log k between
+    LOWEST_KL / L and the cut (the first band from k = 0)."""
+    log_edges = jnp.linspace(jnp.log(min(LOWEST_KL, 0.5 * k_max_l)),
+                             jnp.log(k_max_l), n_modes + 1)
+    cdf = jnp.interp(log_edges, jnp.asarray(_LOG_X, jnp.float32),
+                     jnp.asarray(_CDF, jnp.float32))
+    return cdf[:-1].at[0].set(0.0), cdf[1:]
+
+
 def _draw_wavevectors(key: jax.Array, n_modes: int, k_max_l: float,
-                      length: float) -> jax.Array:
-    """(M, 3) wave vectors, rad/m: |k| stratified over the cut spectrum,
-    directions uniform on the sphere."""
+                      length: float) -> tuple[jax.Array, jax.Array]:
+    """(M, 3) wave vectors, rad/m, and (M,) the share of the energy each mode
+    carries: one mode per band equally spaced in log k up to the cut, its |k|
+    drawn from the spectrum within the band, its direction uniform on the
+    sphere. Log bands give the small scales, where a_w and tau live, modes of
+    their own (equal-energy bands left them a few: docs/conventions.md,
+    Turbulence)."""
     k_mag, k_z, k_phi = jax.random.split(key, 3)
-    u = (jnp.arange(n_modes) + jax.random.uniform(k_mag, (n_modes,))) / n_modes
-    u = u * energy_fraction_below(k_max_l)
+    lower, upper = _band_edges(n_modes, k_max_l)
+    u = lower + jax.random.uniform(k_mag, (n_modes,)) * (upper - lower)
     log_x = jnp.interp(u, jnp.asarray(_CDF, jnp.float32),
                        jnp.asarray(_LOG_X, jnp.float32))
     magnitude = jnp.exp(log_x) / length
@@ -120,7 +143,7 @@ def _draw_wavevectors(key: jax.Array, n_modes: int, k_max_l: float,
     phi = jax.random.uniform(k_phi, (n_modes,), maxval=2.0 * jnp.pi)
     sin_t = jnp.sqrt(1.0 - cos_t ** 2)
     unit = jnp.stack([sin_t * jnp.cos(phi), sin_t * jnp.sin(phi), cos_t], axis=-1)
-    return magnitude[:, None] * unit
+    return magnitude[:, None] * unit, upper - lower
 
 
 #: pi / 2 split in three (Cody and Waite): the first has 11 significant bits, so
@@ -247,9 +270,9 @@ def von_karman_turbulence(
     _check_turbulence_args(n_modes, min_wavelength_m, sigma, length)
     k_max_l = 2.0 * math.pi / min_wavelength_m * length
     k_vec, k_cos, k_sin = jax.random.split(key, 3)
-    wavevector = _draw_wavevectors(k_vec, int(n_modes), k_max_l, length)
-    # per-axis variance (2/3) M s^2 = sigma^2 x (the energy share kept)
-    s = sigma * jnp.sqrt(1.5 * energy_fraction_below(k_max_l) / n_modes)
+    wavevector, share = _draw_wavevectors(k_vec, int(n_modes), k_max_l, length)
+    # per-axis variance (2/3) sum_m s_m^2 = sigma^2 x (the energy share kept)
+    s = sigma * jnp.sqrt(1.5 * share)[:, None]
     amp = [s * _perpendicular(jax.random.normal(k, (n_modes, 3)), wavevector)
            for k in (k_cos, k_sin)]
     advection = _mean_wind(field) if advection_ned is None else advection_ned

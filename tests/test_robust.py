@@ -4,6 +4,7 @@ and (slow) the command end to end on the tiny run."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -80,6 +81,12 @@ def test_summary_ranks_and_collapse_on_hand_made_rows():
     (["robust", "T/run", "--out", "T/run"], ["already exists"]),
     (["robust", "T/run", "--optimum-from", "T/run", "--out", "T/new"],
      ["--optimum-from", "not a robust folder"]),
+    # docs/robust-run's turbulence was drawn before the modes' log-k bands
+    (["robust", "T/run", "--optimum-from", "R/docs/robust-run", "--out", "T/new"],
+     ["'turbulence-light' flew air version 1", "version 2",
+      "--own-optimum turbulence-light,turbulence-moderate"]),
+    (["robust", "T/run", "--beside", "R/docs/robust-run", "--out", "T/new"],
+     ["--beside", "air version 1", "--conditions without"]),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tiny_run, tmp_path, capsys,
                                                          argv, needles):
@@ -87,7 +94,8 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tiny_run, tmp_path, cap
     run = tmp_path / "run"
     run.symlink_to(tiny_run, target_is_directory=True)
     before = sorted(p.name for p in tmp_path.rglob("*"))
-    argv = [a.replace("T/", f"{tmp_path}/") for a in argv]
+    root = Path(__file__).resolve().parents[1]
+    argv = [a.replace("T/", f"{tmp_path}/").replace("R/", f"{root}/") for a in argv]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("glider-sweep: error: ")

@@ -221,6 +221,43 @@ def test_cue_statistics_do_not_change_as_modes_are_doubled():
             assert stds[m][i] == pytest.approx(stds[256][i], rel=0.05), (name, m)
 
 
+def _glide_mean_stds(n_modes: int, n_keys: int, seed: int) -> np.ndarray:
+    """The mean over n_keys fields of each straight 100 s glide's std of
+    (a_w m/s^2, tau m/s, the vertical gust m/s), as _glide_cue_stds flies them."""
+    af = Airframe()
+    t = jnp.arange(0.0, 100.0, 0.05)
+
+    def one(key):
+        field = von_karman_turbulence(key, n_modes=n_modes)
+        psi = jax.random.uniform(jax.random.fold_in(key, 1), (), maxval=6.283)
+        vel = 10.0 * jnp.stack([jnp.cos(psi), jnp.sin(psi), 0.0])
+        pos = jnp.array([0.0, 0.0, -100.0]) + t[:, None] * vel
+        a_w = jax.vmap(lambda p, tt: updraft_rate_along_path(field, p, vel, tt))(
+            pos, t)
+        euler = jnp.stack([0.0, 0.0, psi])
+        tau = jax.vmap(lambda p, tt: wingtip_updraft_difference(af, field, FlightState(
+            p, jnp.zeros(3), euler, jnp.zeros(3)), tt))(pos, t)
+        w = jax.vmap(field.gust_ned)(pos, t)[:, 2]
+        return jnp.stack([jnp.std(a_w), jnp.std(tau), jnp.std(w)])
+
+    keys = jax.random.split(jax.random.PRNGKey(seed), n_keys)
+    return np.asarray(jax.lax.map(one, keys, batch_size=32)).mean(axis=0)
+
+
+@pytest.mark.slow
+def test_the_mode_counts_flown_give_the_converged_cue_statistics():
+    """Issue 35: the mean over fields of a glide's std at S5's 64 modes is within
+    5 % of the 2,048-mode value for a_w and tau and within 2 % for the gust
+    itself; at training's 32 within 10 % for a_w (512 fields each, 128 at
+    2,048 modes; the equal-energy bands gave a_w 15 % low at 64 modes)."""
+    converged = _glide_mean_stds(2048, 128, seed=3)
+    s5 = _glide_mean_stds(64, 512, seed=4)
+    np.testing.assert_allclose(s5[:2], converged[:2], rtol=0.05)
+    np.testing.assert_allclose(s5[2], converged[2], rtol=0.02)
+    training = _glide_mean_stds(32, 512, seed=5)
+    np.testing.assert_allclose(training[0], converged[0], rtol=0.10)
+
+
 @pytest.mark.slow
 def test_gradient_of_R_through_a_100s_flight_in_turbulence(x64):
     """dR / d(turbulence amplitude) through a 100 s circling flight in the paper's

@@ -123,6 +123,34 @@ def report_section(summary: dict, conditions, descriptions: dict[str, str]
     return lines
 
 
+def endings_section(rows: list[dict], conditions) -> list[str]:
+    """How the flights end per condition: the agents' share that fly all 100 s
+    and how the others end (sweeps.stages.fly.END_REASONS), and B3's share.
+    Rows written before the column end give the share alone (from survived)."""
+    reasons = ("low", "slow", "fast", "stall", "nonfinite", "other")
+    lines = ["### How the flights end", "",
+             "Agents' flights per condition (every agent from every start): the "
+             "share that flies all 100 s, and how many end in each break "
+             "condition; B3's share beside it.", "",
+             "| condition | agents' flights | all 100 s | " + " | ".join(reasons)
+             + " | B3: all 100 s |", "|---|---:|---:|" + "---:|" * len(reasons)
+             + "---:|"]
+    for c in conditions:
+        own = [r for r in rows if r["stage"] == c and r["agent_group"] != "B3"]
+        pilot = [r for r in rows if r["stage"] == c and r["agent_group"] == "B3"]
+        if not own:
+            continue
+        ends = [r.get("end") or ("full" if r["survived"] else "") for r in own]
+        known = all(e for e in ends)
+        counts = [str(ends.count(k)) if known else "-" for k in reasons]
+        full = sum(e == "full" for e in ends) / len(own)
+        b3 = (f"{sum(r['survived'] for r in pilot)}/{len(pilot)}" if pilot
+              else "-")
+        lines.append(f"| {c} | {len(own)} | {full:.2f} | " + " | ".join(counts)
+                     + f" | {b3} |")
+    return lines + [""]
+
+
 def agent_fractions(rows: list[dict], optimum: dict[str, np.ndarray], conditions
                     ) -> dict[str, dict[str, np.ndarray]]:
     """{cue set: {condition: each agent's mean R over the starts / the optimum's
@@ -226,7 +254,7 @@ def write_summary_and_report(run_path: Path, manifest: Manifest, rows: list[dict
     text = [f"# Robustness of {spec['run']}", "", *provenance_lines(manifest),
             f"B2 with {spec['restarts']} restarts per start"
             f"{_optimum_source(spec)}.", "",
-            *report_section(summary, names, what)]
+            *report_section(summary, names, what), *endings_section(rows, names)]
     if (run_path / BESIDE).is_file():  # copied from --beside's folder
         other = json.loads((run_path / BESIDE).read_text())
         text += beside_section(summary, agent_fractions(rows, optimum, names),

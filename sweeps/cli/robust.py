@@ -74,6 +74,8 @@ def cmd_robust(args: argparse.Namespace) -> None:
                 "own_optimum": [n.strip() for n in own],
                 "restarts": args.restarts, "iterations": args.iterations,
                 "fine_iterations": args.fine_iterations, "seed": 0,
+                "air_versions": {c.name: c.air_version for c in robust.CONDITIONS
+                                 if c.name in parse_conditions(args.conditions)},
                 "optimum_from": (None if args.optimum_from is None
                                  else _portable(args.optimum_from))}
         if spec["optimum_from"] is not None:
@@ -142,6 +144,18 @@ def _check_optimum_from(folder: Path, names, option: str = "--optimum-from"
         raise UsageError(f"{option} {folder}: {why}"
                          + "; allowed: a robust folder of seed 0 with every "
                            "condition asked for")
+    versions = spec.get("air_versions") or {}  # a folder without them: version 1
+    current = {c.name: c.air_version for c in robust.CONDITIONS}
+    stale = [n for n in names if versions.get(n, 1) != current[n]]
+    if stale:
+        raise UsageError(
+            f"{option} {folder}: its {stale[0]!r} flew air version "
+            f"{versions.get(stale[0], 1)}, this code draws version "
+            f"{current[stale[0]]} (the same key draws other air now); allowed: "
+            + (f"--own-optimum {','.join(stale)} (B2 found here again)"
+               if option == "--optimum-from" else
+               "a folder that flew today's air, or --conditions without "
+               + ", ".join(stale)))
 
 
 def _beside(folder: Path, names) -> dict:

@@ -16,6 +16,7 @@ import numpy as np
 import agents
 from agents.evaluate import batched_rollouts
 from glider_jax import CUE_NAMES, NUM_CUES, SoaringEnv
+from glider_jax.cues import CUE
 from glider_jax.sharding import shard_batch, stack_trees
 from sweeps.distributed import (
     AGENT_AXIS,
@@ -138,13 +139,50 @@ def row(labels: dict, identity: dict, ret: float, steps: int, survived: bool,
             "gained_energy": bool(ret > 0.0), "nonfinite": bool(nonfinite)}
 
 
+#: How a flight ends (the results' column end): "full" (it flew every step), the
+#: break condition that ended it (glider_jax.env.envelope_exceeded, checked in
+#: this order: below min_altitude, under min_airspeed, over max_airspeed, alpha
+#: over max_alpha), "nonfinite" (it met a non-finite state) or "other" (an env's
+#: own end).
+END_REASONS = ("full", "low", "slow", "fast", "stall", "nonfinite", "other")
+
+
+def end_reason(params, full: bool, nonfinite: bool, altitude: float,
+               airspeed: float, alpha: float) -> str:
+    """One flight's END_REASONS from its last step (m, m/s, rad) against its
+    EnvParams' limits."""
+    checks = [(nonfinite, "nonfinite"), (full, "full"),
+              (altitude < float(params.min_altitude), "low"),
+              (airspeed < float(params.min_airspeed), "slow"),
+              (airspeed > float(params.max_airspeed), "fast"),
+              (alpha > float(params.max_alpha), "stall")]
+    return next((name for hit, name in checks if hit), "other")
+
+
+def end_reasons(batch: RolloutBatch, flown: dict) -> list[str]:
+    """END_REASONS of each flight of ``batch``, read at its last step."""
+    traj = flown["trajectory"]
+    valid = np.asarray(traj["valid"])
+    idx = np.arange(valid.shape[0])
+    last = np.maximum(valid.sum(axis=1) - 1, 0)
+    term = np.asarray(traj["terminated"])[idx, last]
+    info = traj["info"]
+    alpha = (np.asarray(info["cues_si"])[idx, last, CUE.alpha] if "cues_si" in info
+             else np.full(len(idx), np.nan))
+    return [end_reason(p, not term[i], bool(flown["nonfinite"][i]),
+                       np.asarray(info["altitude"])[i, last[i]],
+                       np.asarray(info["airspeed"])[i, last[i]], alpha[i])
+            for i, p in enumerate(batch.params)]
+
+
 def rows(batch: RolloutBatch, flown: dict, table: list[AgentSpec]) -> list[dict]:
     """One tidy row per rollout of ``batch`` (flown by ``fly``)."""
     traj = flown["trajectory"]
     terminated = traj["terminated"].any(axis=1)
     steps = traj["valid"].sum(axis=1)
-    return [row(labels, agent_identity(a, table[a]), flown["R"][i], steps[i],
-                not terminated[i], flown["nonfinite"][i])
+    ends = end_reasons(batch, flown)
+    return [{**row(labels, agent_identity(a, table[a]), flown["R"][i], steps[i],
+                   not terminated[i], flown["nonfinite"][i]), "end": ends[i]}
             for i, (a, labels) in enumerate(zip(batch.agent_index, batch.labels,
                                                 strict=True))]
 

@@ -10,7 +10,7 @@ from glider_jax import SoaringEnv
 from glider_jax.sharding import stack_trees
 from pilots.thermalling import ThermallingPilot, fly_pilot
 from sweeps.spec import EVAL_STARTS, eval_params
-from sweeps.stages.fly import PILOT_IDENTITY, flight_labels, row
+from sweeps.stages.fly import PILOT_IDENTITY, end_reason, flight_labels, row
 from sweeps.storage.schema import Flights
 
 
@@ -26,9 +26,16 @@ def classical_flights(params_list, starts, key: jax.Array, stage: str = "B3"
                                                              keys)
     ret, traj = np.asarray(ret), jax.tree.map(np.asarray, traj)
     valid = traj["valid"].astype(bool)
-    out = [row(flight_labels(stage, "classical", s, EVAL_STARTS[s]), PILOT_IDENTITY,
-               ret[i], valid[i].sum(), valid[i].all(), traj["nonfinite"][i].any())
-           for i, s in enumerate(starts)]
+    out = []
+    for i, s in enumerate(starts):
+        last = max(int(valid[i].sum()) - 1, 0)
+        broken = bool(traj["nonfinite"][i].any())
+        end = end_reason(params_list[i], bool(valid[i].all()), broken,
+                         traj["altitude"][i, last], traj["airspeed"][i, last],
+                         traj["alpha"][i, last])
+        out.append({**row(flight_labels(stage, "classical", s, EVAL_STARTS[s]),
+                          PILOT_IDENTITY, ret[i], valid[i].sum(), valid[i].all(),
+                          broken), "end": end})
     return out, traj
 
 

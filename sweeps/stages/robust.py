@@ -38,6 +38,11 @@ class Condition:
     #: Whether the optimum's open-loop bound differs from the paper's air (cue
     #: noise leaves the air, and so the bound, as it is).
     own_optimum: bool = True
+    #: The version of the air this condition draws: raised whenever the same
+    #: key draws other air, so that B2 found in an older folder's air is not
+    #: reused for it (glider-sweep robust --optimum-from checks it; folders
+    #: that predate the field drew version 1).
+    air_version: int = 1
 
 
 def _field(field) -> Callable[[jax.Array], dict]:
@@ -83,8 +88,9 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition("turbulence-light", "the paper's thermal plus von Karman turbulence "
               "that varies in space (MIL-F-8785C light sigma_w and L_w at 100 m, "
               "64 modes cut at the span; a frozen field per start)",
-              _turbulence("light")),
-    Condition("turbulence-moderate", "as above, moderate", _turbulence("moderate")),
+              _turbulence("light"), air_version=2),  # 2: modes in log-k bands
+    Condition("turbulence-moderate", "as above, moderate", _turbulence("moderate"),
+              air_version=2),
     Condition("noise-low", "the paper's air, white noise on every cue (NOISE_LOW)",
               lambda key: {"cue_noise_std": NOISE_LOW}, own_optimum=False),
     Condition("noise-high", "the paper's air, twice NOISE_LOW",

@@ -16,7 +16,7 @@ COLUMNS = (
     "stage", "cues_live", "held_cue", "fixed_choice", "agent", "agent_group",
     "agent_cues", "train_start_x", "train_start_y", "seed", "eval_start",
     "eval_start_x", "eval_start_y", "R", "steps", "survived", "gained_energy",
-    "kept_chunk", "validation_R", "nonfinite",
+    "kept_chunk", "validation_R", "nonfinite", "end",
 )
 
 
