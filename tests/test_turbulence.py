@@ -188,22 +188,27 @@ def test_wingtip_difference_std(cut):
     assert measured == pytest.approx(expected, rel=0.10)
 
 
-def _glide_cue_stds(n_modes: int, n_keys: int = 96) -> tuple[float, float]:
-    """(std a_w m/s^2, std tau m/s) along straight 100 s glides at 10 m/s on
-    random headings, light turbulence at 100 m (MIL-F-8785C), n_keys fields."""
+def _glide(key: jax.Array, n_modes: int):
+    """a_w (m/s^2), tau (m/s) and the vertical gust (m/s) along a straight 100 s
+    glide at 10 m/s on a random heading, light turbulence at 100 m
+    (MIL-F-8785C), every 0.05 s."""
     af = Airframe()
     t = jnp.arange(0.0, 100.0, 0.05)
+    field = von_karman_turbulence(key, n_modes=n_modes)
+    psi = jax.random.uniform(jax.random.fold_in(key, 1), (), maxval=6.283)
+    vel = 10.0 * jnp.stack([jnp.cos(psi), jnp.sin(psi), 0.0])
+    pos = jnp.array([0.0, 0.0, -100.0]) + t[:, None] * vel
+    a_w = jax.vmap(lambda p, tt: updraft_rate_along_path(field, p, vel, tt))(pos, t)
+    euler = jnp.stack([0.0, 0.0, psi])
+    tau = jax.vmap(lambda p, tt: wingtip_updraft_difference(af, field, FlightState(
+        p, jnp.zeros(3), euler, jnp.zeros(3)), tt))(pos, t)
+    return a_w, tau, jax.vmap(field.gust_ned)(pos, t)[:, 2]
 
+
+def _glide_cue_stds(n_modes: int, n_keys: int = 96) -> tuple[float, float]:
+    """(std a_w m/s^2, std tau m/s) over n_keys glides (_glide) pooled."""
     def one(key):
-        field = von_karman_turbulence(key, n_modes=n_modes)
-        psi = jax.random.uniform(jax.random.fold_in(key, 1), (), maxval=6.283)
-        vel = 10.0 * jnp.stack([jnp.cos(psi), jnp.sin(psi), 0.0])
-        pos = jnp.array([0.0, 0.0, -100.0]) + t[:, None] * vel
-        a_w = jax.vmap(lambda p, tt: updraft_rate_along_path(field, p, vel, tt))(
-            pos, t)
-        euler = jnp.stack([0.0, 0.0, psi])
-        tau = jax.vmap(lambda p, tt: wingtip_updraft_difference(af, field, FlightState(
-            p, jnp.zeros(3), euler, jnp.zeros(3)), tt))(pos, t)
+        a_w, tau, _ = _glide(key, n_modes)
         return jnp.mean(a_w ** 2), jnp.mean(tau ** 2)
 
     keys = jax.random.split(jax.random.PRNGKey(11), n_keys)
@@ -222,23 +227,10 @@ def test_cue_statistics_do_not_change_as_modes_are_doubled():
 
 
 def _glide_mean_stds(n_modes: int, n_keys: int, seed: int) -> np.ndarray:
-    """The mean over n_keys fields of each straight 100 s glide's std of
-    (a_w m/s^2, tau m/s, the vertical gust m/s), as _glide_cue_stds flies them."""
-    af = Airframe()
-    t = jnp.arange(0.0, 100.0, 0.05)
-
+    """The mean over n_keys glides (_glide) of each one's std of (a_w, tau, the
+    vertical gust)."""
     def one(key):
-        field = von_karman_turbulence(key, n_modes=n_modes)
-        psi = jax.random.uniform(jax.random.fold_in(key, 1), (), maxval=6.283)
-        vel = 10.0 * jnp.stack([jnp.cos(psi), jnp.sin(psi), 0.0])
-        pos = jnp.array([0.0, 0.0, -100.0]) + t[:, None] * vel
-        a_w = jax.vmap(lambda p, tt: updraft_rate_along_path(field, p, vel, tt))(
-            pos, t)
-        euler = jnp.stack([0.0, 0.0, psi])
-        tau = jax.vmap(lambda p, tt: wingtip_updraft_difference(af, field, FlightState(
-            p, jnp.zeros(3), euler, jnp.zeros(3)), tt))(pos, t)
-        w = jax.vmap(field.gust_ned)(pos, t)[:, 2]
-        return jnp.stack([jnp.std(a_w), jnp.std(tau), jnp.std(w)])
+        return jnp.stack([jnp.std(x) for x in _glide(key, n_modes)])
 
     keys = jax.random.split(jax.random.PRNGKey(seed), n_keys)
     return np.asarray(jax.lax.map(one, keys, batch_size=32)).mean(axis=0)
