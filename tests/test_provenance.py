@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: tree (issues 33-35). The test fails when one of them complies (take it off
 #: this list) or when any other folder does not.
 PREDATE_PROVENANCE = {"docs/full-run", "docs/robust-run", "docs/real-air-run",
-                      "docs/real-air-run/robust", "docs/paper-run"}
+                      "docs/real-air-run/robust"}
 
 
 def _complies(m: Manifest) -> bool:

@@ -19,13 +19,15 @@ from sweeps.storage.rundir import RunDir, git_revision
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = {"paper-run": "paper", "full-run": "full", "robust-run": "robust"}
+#: The committed folders written before the schema had a number.
+SCHEMA_1 = ("full-run", "robust-run")
 DRAWN_BY = "This report drawn by git "
 
 
-@pytest.mark.parametrize("name", sorted(COMMITTED))
-def test_committed_runs_load_through_the_schema(name):
-    """The three committed folders are schema 1 and read unchanged: their study
-    specs migrate into whole StudySpecs, with the values those runs ran with."""
+@pytest.mark.parametrize("name", SCHEMA_1)
+def test_committed_schema_1_runs_load_through_the_schema(name):
+    """The schema-1 committed folders read unchanged: their study specs migrate
+    into whole StudySpecs, with the values those runs ran with."""
     manifest = RunDir.read_manifest(ROOT / "docs" / name)
     assert manifest.schema_version == 1 and manifest.command == COMMITTED[name]
     assert manifest.git_dirty is None  # not recorded then, not guessed now
@@ -38,13 +40,23 @@ def test_committed_runs_load_through_the_schema(name):
         assert (spec.memory_frames, spec.validation_headings) == (0, 8)
 
 
-def test_committed_agents_load_with_their_learner_config():
-    """docs/paper-run's agents.json predates writing every TD3Config field: its
-    migrated config equals the one its spec gives today, so its policies load."""
+def test_the_paper_run_is_todays_paper_preset_from_a_clean_tree():
+    """docs/paper-run is schema 4, made from a clean committed tree, and its spec
+    is the paper preset's: `glider-sweep paper` makes it again."""
+    manifest = RunDir.read_manifest(ROOT / "docs/paper-run")
+    assert manifest.schema_version == 4 and manifest.git_dirty is False
+    assert StudySpec.from_dict(manifest.spec) == PRESETS["paper"]
+
+
+@pytest.mark.parametrize(("folder", "version"), [("paper-run", 4),
+                                                 ("real-air-run", 3)])
+def test_committed_agents_load_with_their_learner_config(folder, version):
+    """A committed agents.json's migrated config (schema 3 lacks the policy's
+    window) equals the one its spec gives today, so its policies load."""
     from sweeps.recipe import learner_config
 
-    table = schema.read_agent_table(ROOT / "docs/paper-run/agents")
-    assert table.schema_version == 1
+    table = schema.read_agent_table(ROOT / "docs" / folder / "agents")
+    assert table.schema_version == version
     spec = StudySpec.from_dict(table.spec)
     assert learner_config(spec).to_dict() == table.config
     assert len(table.agents) == len(spec.agents())
