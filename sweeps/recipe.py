@@ -96,9 +96,12 @@ def policy_env(spec: StudySpec):
 #: The difficulty of real air reaches 1 after this fraction of the training
 #: steps (20k of 35k: measured against no ramp in docs/robust-run/real-air.md).
 REAL_AIR_RAMP_FRACTION = 4 / 7
-#: Gust modes of real air in training (S5 flies 64): the modes are most of the
-#: env step's cost, 8 cost 1.7x one (docs/robust-run/real-air.md, Cost).
-REAL_AIR_MODES = 8
+#: Gust modes of real air in training (S5 flies 64). With the modes in log-k
+#: bands 32 keep a glide's mean std of a_w within 10 % of 2,048 modes' (-5 %;
+#: 8 modes gave -18 %, 16 -12 %: docs/conventions.md, Turbulence). The modes are
+#: most of a turbulent flight's cost: 64 gliders x 20 s took 3.1x the Gaussian's
+#: time with 8 modes and 12.7x with 32 (benchmarks/turbulence.py, one run).
+REAL_AIR_MODES = 32
 
 
 def real_air_distribution(spec: StudySpec) -> RealAirDistribution:

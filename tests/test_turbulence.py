@@ -238,15 +238,18 @@ def _glide_mean_stds(n_modes: int, n_keys: int, seed: int) -> np.ndarray:
 
 @pytest.mark.slow
 def test_the_mode_counts_flown_give_the_converged_cue_statistics():
-    """Issue 35: the mean over fields of a glide's std at S5's 64 modes is within
+    """Issue 35: the mean over fields of a glide's std at S5's modes is within
     5 % of the 2,048-mode value for a_w and tau and within 2 % for the gust
-    itself; at training's 32 within 10 % for a_w (512 fields each, 128 at
-    2,048 modes; the equal-energy bands gave a_w 15 % low at 64 modes)."""
+    itself; at training's within 10 % for a_w (512 fields each, 128 at 2,048
+    modes; the equal-energy bands gave a_w 15 % low at 64 modes)."""
+    from sweeps.recipe import REAL_AIR_MODES
+    from sweeps.stages.robust import TURBULENCE_MODES
+
     converged = _glide_mean_stds(2048, 128, seed=3)
-    s5 = _glide_mean_stds(64, 512, seed=4)
+    s5 = _glide_mean_stds(TURBULENCE_MODES, 512, seed=4)
     np.testing.assert_allclose(s5[:2], converged[:2], rtol=0.05)
     np.testing.assert_allclose(s5[2], converged[2], rtol=0.02)
-    training = _glide_mean_stds(32, 512, seed=5)
+    training = _glide_mean_stds(REAL_AIR_MODES, 512, seed=5)
     np.testing.assert_allclose(training[0], converged[0], rtol=0.10)
 
 
