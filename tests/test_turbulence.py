@@ -125,9 +125,9 @@ def test_sincos_matches_float64():
 
 @pytest.mark.parametrize("cut", [FINE, DEFAULT_MIN_WAVELENGTH_M])
 def test_per_axis_std_and_divergence(cut):
-    """32 fields of 256 modes at 4,096 points in a 10 km box: each axis's std
+    """96 fields of 256 modes at 4,096 points in a 10 km box: each axis's std
     within 5 % of sigma and of the cut spectrum's; |div u| / |grad u| < 1e-3."""
-    fields = _fields(32, 256, cut)
+    fields = _fields(96, 256, cut)  # log-k bands: one field's std spreads more
     pts = jax.random.uniform(jax.random.PRNGKey(9), (4096, 3), minval=-5e3,
                              maxval=5e3)
     u = jax.jit(jax.vmap(lambda f: f.gust_ned(pts, 0.0)))(fields)
