@@ -318,6 +318,13 @@ def _preview(spec: dict) -> list[str]:
             n == len(paper.agents()) and spec["total_steps"] == paper.total_steps
             and len(spec["eval_starts"]) == len(paper.eval_starts)):
         return []
+    per_set = len(spec["s4_train_starts"]) * spec["s4_seeds"]
+    if (spec["total_steps"] >= paper.total_steps
+            and len(spec["s4_train_starts"]) == len(paper.s4_train_starts)
+            and len(spec["eval_starts"]) == len(paper.eval_starts)):
+        return [f"{per_set} agents per S4 cue set, against the paper preset's "
+                f"{len(paper.s4_train_starts) * paper.s4_seeds}: its S4 intervals "
+                "are wider.", ""]
     return [f"**A preview, not the study:** {n} agents ({spec['s0_seeds']} all-cue, "
             f"{len(spec['s4_combos'])} retrained cue sets from "
             f"{len(spec['s4_train_starts'])} training start(s)) of the paper "
