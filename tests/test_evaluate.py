@@ -150,7 +150,10 @@ def test_any_thermal_field_flies_stacked_over_agents(three_paper_agents, n_therm
 
 @pytest.mark.slow
 def test_turbulence_drawn_per_agent_flies_stacked(three_paper_agents):
-    """Three different von Karman fields, one per agent, stacked by vmap."""
+    """Three different von Karman fields, one per agent, stacked by vmap: each
+    flies as it does alone. 20 steps: a turbulent flight is chaotic, and the
+    last bits of a batch of 3 against a batch of 1 grow to 0.015 J/kg by then
+    and to 37 J/kg by 40 steps for docs/paper-run's third agent."""
     from glider_jax import GaussianUpdraft, von_karman_turbulence
     from sweeps.saved import flight_params
 
@@ -160,9 +163,9 @@ def test_turbulence_drawn_per_agent_flies_stacked(three_paper_agents):
         jax.random.split(jax.random.PRNGKey(3), 3))
     params = flight_params(table).replace(updraft=fields)
     R = np.asarray(agents.evaluate(policy, env, params, jax.random.PRNGKey(0),
-                                   episodes=1, max_steps=40))
+                                   episodes=1, max_steps=20))
     alone = agents.evaluate(jax.tree.map(lambda x: x[2], policy), env,
                             jax.tree.map(lambda x: x[2], params),
-                            jax.random.PRNGKey(0), episodes=1, max_steps=40)
+                            jax.random.PRNGKey(0), episodes=1, max_steps=20)
     assert R.shape == (3, 1) and len(set(R.ravel().tolist())) == 3
     np.testing.assert_allclose(np.asarray(alone).ravel(), R[2], atol=0.1)
