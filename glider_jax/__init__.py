@@ -16,6 +16,7 @@ from glider_jax.env import (
 from glider_jax.env_params import EnvParams, make_env_params
 from glider_jax.flight import fly
 from glider_jax.memory import CueMemory
+from glider_jax.shear import ShearedWind
 from glider_jax.state import FlightState
 from glider_jax.thermals import GedeonUpdraft, ThermalField, WithWind
 from glider_jax.trim import trim_glide
@@ -41,6 +42,7 @@ __all__ = [
     "ThermalField",
     "UniformWind",
     "VonKarmanTurbulence",
+    "ShearedWind",
     "WithWind",
     "cue_mask_from_names",
     "fly",

@@ -446,9 +446,10 @@ def _optimise_jit(params, key, init_actions, settings):
     return _optimise_core(params, key, init_actions, settings)
 
 
-@partial(jax.jit, static_argnames="settings")
-def _optimise_many_jit(params, keys, init_actions, settings):
-    return jax.vmap(_optimise_core, in_axes=(0, 0, None, None))(
+@partial(jax.jit, static_argnames=("settings", "init_per_start"))
+def _optimise_many_jit(params, keys, init_actions, settings, init_per_start=False):
+    init_axis = 0 if init_per_start else None
+    return jax.vmap(_optimise_core, in_axes=(0, 0, init_axis, None))(
         params, keys, init_actions, settings)
 
 
@@ -478,15 +479,25 @@ def optimise_starts(params_list, key: jax.Array, *, restarts: int = 64,
                     **overrides) -> OptimumResult:
     """optimise_episode for several starts (a list of EnvParams) in one compiled call.
 
-    Each start draws its restarts from its own fold of key. Returns an OptimumResult
-    whose leaves have a leading axis over the starts. With several devices (e.g.
+    Each start draws its restarts from its own fold of key. init_actions: (m, T, 2)
+    shared by every start, or (n, m, T, 2), start i's own m sequences (a warm
+    start from flights flown there). Returns an OptimumResult whose leaves have a
+    leading axis over the starts. With several devices (e.g.
     XLA_FLAGS=--xla_force_host_platform_device_count=2 on a CPU), the starts are
     sharded over them.
     """
     settings = make_settings(restarts, iterations, fine_iterations, settings,
                              **overrides)
     n = len(params_list)
+    per_start = init_actions is not None and np.ndim(init_actions) == 4
+    if per_start and np.shape(init_actions)[0] != n:
+        raise ValueError(f"init_actions has shape {np.shape(init_actions)}: allowed: "
+                         f"(m, T, 2) or ({n}, m, T, 2), one set per start")
     keys = jax.random.split(key, n)
     stacked = stack_trees([p.validate() for p in params_list])
-    stacked, keys = shard_batch((stacked, keys), dividing_mesh(n))
-    return _optimise_many_jit(stacked, keys, init_actions, settings)
+    mesh = dividing_mesh(n)
+    stacked, keys = shard_batch((stacked, keys), mesh)
+    if per_start:
+        init_actions = shard_batch(jnp.asarray(init_actions), mesh)
+    return _optimise_many_jit(stacked, keys, init_actions, settings,
+                              init_per_start=per_start)

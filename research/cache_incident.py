@@ -38,9 +38,9 @@ from sweeps.storage.schema import agents_folder
 run = Path(sys.argv[1])
 policy, table, spec = load_policies(agents_folder(run), learner_config)
 condition = {c.name: c for c in robust.CONDITIONS}["gedeon"]
-rows = robust.fly_agents(policy, condition, table,
-                         robust.condition_key(spec.seed, condition.name),
-                         flight_env(spec))
+rows, _ = robust.fly_agents(policy, condition, table,
+                            robust.condition_key(spec.seed, condition.name),
+                            flight_env(spec))
 print(json.dumps([[r["R"], bool(r["nonfinite"])] for r in rows]))
 """
 

@@ -73,8 +73,11 @@ SNAPSHOTS: tuple[str, ...] = ("best", "last")
 #: here so the command line lists them without importing the simulator.
 AIR_CONDITIONS: tuple[str, ...] = (
     "paper", "gedeon", "allen-100m", "allen-300m", "two-thermals", "four-thermals",
-    "wind-2", "wind-4", "turbulence-light", "turbulence-moderate", "noise-low",
-    "noise-high")
+    "lean-power", "shear-log", "turbulence-light", "turbulence-moderate",
+    "noise-low", "noise-high")
+#: Conditions S5 no longer flies with 'all' (they tested nothing: a bubble in a
+#: uniform wind); still flown by name, so that older folders redraw and resume.
+RETIRED_AIR_CONDITIONS: tuple[str, ...] = ("wind-2", "wind-4")
 #: The five candidate fixed values of a held cue (paper section 3.1).
 FIXED_CHOICES: tuple[str, ...] = ("max", "min", "median", "mean", "zero")
 ALL_CUES: tuple[str, ...] = CUE_NAMES

@@ -82,11 +82,16 @@ def test_summary_ranks_and_collapse_on_hand_made_rows():
     (["robust", "T/run", "--optimum-from", "T/run", "--out", "T/new"],
      ["--optimum-from", "not a robust folder"]),
     # docs/robust-run's turbulence was drawn before the modes' log-k bands
-    (["robust", "T/run", "--optimum-from", "R/docs/robust-run", "--out", "T/new"],
+    (["robust", "T/run", "--optimum-from", "R/docs/robust-run", "--conditions",
+      "gedeon,turbulence-light,turbulence-moderate", "--out", "T/new"],
      ["'turbulence-light' flew air version 1", "version 2",
       "--own-optimum turbulence-light,turbulence-moderate"]),
-    (["robust", "T/run", "--beside", "R/docs/robust-run", "--out", "T/new"],
+    (["robust", "T/run", "--beside", "R/docs/robust-run", "--conditions",
+      "turbulence-light", "--out", "T/new"],
      ["--beside", "air version 1", "--conditions without"]),
+    # the winds that replaced wind-2 and wind-4 were never flown there
+    (["robust", "T/run", "--optimum-from", "R/docs/robust-run", "--out", "T/new"],
+     ["no condition 'lean-power'", "--own-optimum"]),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tiny_run, tmp_path, capsys,
                                                          argv, needles):
@@ -131,12 +136,73 @@ def test_robust_command_end_to_end(tiny_run, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary[analysis.CLASSICAL]) == {"paper", "gedeon", "noise-low"}
     opt = read_csv(out / "optimum.csv")
-    paper_opt = [r["R"] for r in opt if r["condition"] == "paper"]
-    noise_opt = [r["R"] for r in opt if r["condition"] == "noise-low"]
-    assert paper_opt == noise_opt  # the same air, the same bound
+    paper = [r for r in opt if r["condition"] == "paper"]
+    noise = [r for r in opt if r["condition"] == "noise-low"]
+    # the same air: the same random-restart bound, and the paper's reference
+    # bounds the noisy flights too
+    assert [r["R_random"] for r in paper] == [r["R_random"] for r in noise]
+    assert all(n["R"] >= p["R"] for p, n in zip(paper, noise, strict=True))
+    for r in opt:  # the reference is the best of its sources
+        assert r["R"] == max(r["R_random"], r["R_warm"], r["R_flown"]) or (
+            r["condition"] == "noise-low")
+        flown = [f["R"] for f in rows if f["stage"] == r["condition"]
+                 and f["eval_start"] == r["eval_start"]]
+        assert r["R_flown"] == pytest.approx(max(flown))
     report = (out / "report.md").read_text()
     assert "## S5: robustness in real air" in report and "gedeon" in report
     assert (out / "robust.png").read_bytes()[:4] == b"\x89PNG"
     mtimes = {p: p.stat().st_mtime_ns for p in (out / "conditions").iterdir()}
     assert main(["robust", "--resume", str(out)]) == 0
     assert {p: p.stat().st_mtime_ns for p in (out / "conditions").iterdir()} == mtimes
+
+
+def _flight(start: int, group: str, r: float, nonfinite: bool = False) -> dict:
+    return {"eval_start": start, "agent_group": group, "R": r,
+            "nonfinite": nonfinite}
+
+
+def test_warm_starts_seed_with_b3_and_the_best_agents_by_hand():
+    """Start 0: B3 and four agents (one non-finite); start 1: B3 and one agent,
+    padded with the best flight. Each flight's actions hold its row index."""
+    rows = [_flight(0, "S4", 10.0), _flight(0, "S4", 50.0), _flight(0, "B3", 20.0),
+            _flight(0, "S4", 900.0, nonfinite=True), _flight(0, "S4", 30.0),
+            _flight(1, "S4", 5.0), _flight(1, "B3", 40.0)]
+    actions = np.arange(len(rows), dtype=float)[:, None, None] * np.ones((1, 3, 2))
+    actions /= 10.0
+    seeds, best = robust.warm_starts(rows, actions, 2, agents_per_start=3)
+    assert seeds.shape == (2, 4, 3, 2)
+    assert np.round(seeds[0, :, 0, 0] * 10).tolist() == [2, 1, 4, 0]
+    assert np.round(seeds[1, :, 0, 0] * 10).tolist() == [6, 5, 6, 6]
+    assert best.tolist() == [50.0, 40.0]
+    with pytest.raises(ValueError, match="start 2"):
+        robust.warm_starts(rows, actions, 3)
+
+
+def test_the_reference_is_at_least_every_source():
+    random_R, warm_R, flown_R = (np.array([5.0, 1.0, 2.0]), np.array([1.0, 6.0, 2.0]),
+                                 np.array([0.0, 2.0, 7.0]))
+    assert robust.fair_optimum(random_R, warm_R, flown_R).tolist() == [5, 6, 7]
+
+
+@pytest.mark.parametrize("name", ["paper", "turbulence-light"])
+def test_a_flown_flight_replayed_open_loop_scores_its_R_and_warms_B2(name):
+    """B3's flights from two starts, their actions replayed open loop by B2's
+    exact scorer, give the flights' own R (the air is frozen per start), and B2
+    warm-started from them alone is at least that R."""
+    from pilots.optimum import optimise_starts, rollout
+
+    condition = {c.name: c for c in robust.CONDITIONS}[name]
+    key = robust.condition_key(0, name)
+    rows, actions = robust.fly_classical(condition, key)
+    params = [robust.condition_params(condition, s, (), key) for s in (0, 1)]
+    for s in (0, 1):
+        replayed, _ = rollout(params[s], jax.numpy.asarray(actions[s]))
+        assert float(replayed) == pytest.approx(rows[s]["R"], rel=1e-4, abs=0.5)
+    result = optimise_starts(params, jax.random.PRNGKey(1), restarts=1,
+                             iterations=2, fine_iterations=1,
+                             init_actions=actions[:2, None])
+    for s in (0, 1):
+        assert float(result.R[s]) >= rows[s]["R"] - 0.5
+    with pytest.raises(ValueError, match="one set per start"):
+        optimise_starts(params, jax.random.PRNGKey(1), restarts=1, iterations=2,
+                        fine_iterations=1, init_actions=actions[:3, None])

@@ -95,9 +95,11 @@ def verdicts(summary: dict, conditions) -> list[str]:
     return lines
 
 
-def report_section(summary: dict, conditions, descriptions: dict[str, str]
+def report_section(summary: dict, conditions, descriptions: dict[str, str],
+                   random_optimum: dict[str, np.ndarray] | None = None
                    ) -> list[str]:
-    """The markdown of S5: conditions, the table, and the verdicts."""
+    """The markdown of S5: conditions, the table (with B2 from random restarts
+    alone beside the reference, where given), and the verdicts."""
     pilots = sorted((p for p in summary if p != CLASSICAL),
                     key=lambda p: -summary[p][conditions[0]]["R"]) + [CLASSICAL]
     lines = ["## S5: robustness in real air", "",
@@ -117,7 +119,18 @@ def report_section(summary: dict, conditions, descriptions: dict[str, str]
     any_pilot = next(iter(summary.values()))
     lines.append("| optimum (B2) | " + " | ".join(
         f"{any_pilot[c]['optimum']:,.0f}" for c in conditions) + " |")
-    lines += ["", "R in J/kg (R / optimum).", "", "Ranks and collapses (a cue set "
+    if random_optimum is not None:
+        lines.append("| B2, random restarts alone | " + " | ".join(
+            f"{float(np.mean(random_optimum[c])):,.0f}" for c in conditions) + " |")
+    lines += ["", "R in J/kg (R / optimum)."]
+    if random_optimum is not None:
+        lines += ["", "The optimum is, per start, the best of B2 from random "
+                  "restarts, B2 warm-started from the flights flown there (B3's "
+                  "and the best agents'), and the best flight itself, so no pilot "
+                  "beats it; it is an open-loop bound that knows the air ahead, "
+                  "every gust included. Its row beside it: B2 from the random "
+                  "restarts alone, the reference before."]
+    lines += ["", "Ranks and collapses (a cue set "
               f"collapses where its R / optimum falls below {COLLAPSE:.0%} of its "
               "value in the paper's air):", "", *verdicts(summary, conditions), ""]
     return lines
@@ -241,12 +254,33 @@ def _optimum_source(spec: dict) -> str:
     return f", taken from {spec['optimum_from']}{mine}"
 
 
+def random_section(rows: list[dict], random_optimum: dict[str, np.ndarray],
+                   conditions) -> list[str]:
+    """The fractions against B2 from random restarts alone (the reference before
+    the warm start), for one report beside the new ones."""
+    old = table(rows, random_optimum, conditions)
+    pilots = sorted((p for p in old if p != CLASSICAL),
+                    key=lambda p: -old[p][conditions[0]]["R"]) + [CLASSICAL]
+    lines = ["### Against B2 from random restarts alone", "",
+             "R / (B2 from random restarts alone), the reference before; above "
+             "1 where a pilot beat it.", "",
+             "| pilot | " + " | ".join(conditions) + " |",
+             "|---|" + "---:|" * len(conditions)]
+    lines += [f"| {p} | " + " | ".join(
+        f"{old[p][c]['fraction']:.2f}" if c in old[p] else "-" for c in conditions)
+        + " |" for p in pilots]
+    return lines + [""]
+
+
 def write_summary_and_report(run_path: Path, manifest: Manifest, rows: list[dict],
                              optimum: dict[str, np.ndarray],
-                             what: dict[str, str]) -> None:
+                             what: dict[str, str],
+                             random_optimum: dict[str, np.ndarray] | None = None
+                             ) -> None:
     """summary.json, robust.png and report.md of a robust folder from its rows
-    and B2 per condition (``what``: each condition in words); the folder's
-    hand-written notes.md, if any, ends the report."""
+    and its reference per condition (``what``: each condition in words;
+    ``random_optimum``: B2 from random restarts alone, where the reference
+    differs); the folder's hand-written notes.md, if any, ends the report."""
     spec, names = manifest.spec, manifest.spec["conditions"]
     summary = table(rows, optimum, names)
     write_json(run_path / SUMMARY, summary)
@@ -254,7 +288,10 @@ def write_summary_and_report(run_path: Path, manifest: Manifest, rows: list[dict
     text = [f"# Robustness of {spec['run']}", "", *provenance_lines(manifest),
             f"B2 with {spec['restarts']} restarts per start"
             f"{_optimum_source(spec)}.", "",
-            *report_section(summary, names, what), *endings_section(rows, names)]
+            *report_section(summary, names, what, random_optimum),
+            *endings_section(rows, names)]
+    if random_optimum is not None:
+        text += random_section(rows, random_optimum, names)
     if (run_path / BESIDE).is_file():  # copied from --beside's folder
         other = json.loads((run_path / BESIDE).read_text())
         text += beside_section(summary, agent_fractions(rows, optimum, names),
@@ -271,7 +308,13 @@ def redraw(run_path: Path, what: dict[str, str]) -> None:
     manifest = Manifest.read(run_path)
     rows = read_csv(run_path / ROBUST_CSV)
     optimum: dict[str, list[float]] = defaultdict(list)
+    random: dict[str, list[float]] = defaultdict(list)
     for r in sorted(read_csv(run_path / OPTIMUM_CSV), key=lambda r: r["eval_start"]):
         optimum[r["condition"]].append(float(r["R"]))
+        if r.get("R_random") not in (None, ""):
+            random[r["condition"]].append(float(r["R_random"]))
     write_summary_and_report(run_path, manifest, rows,
-                             {k: np.asarray(v) for k, v in optimum.items()}, what)
+                             {k: np.asarray(v) for k, v in optimum.items()}, what,
+                             random_optimum=({k: np.asarray(v)
+                                              for k, v in random.items()}
+                                             if random else None))

@@ -14,7 +14,7 @@ from sweeps.analysis import robust as analysis
 from sweeps.distributed import is_main, sync
 from sweeps.errors import UsageError
 from sweeps.recipe import flight_env, learner_config
-from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS
+from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, RETIRED_AIR_CONDITIONS
 from sweeps.stages import robust
 from sweeps.stages.fly import refuse_nonfinite
 from sweeps.storage.policies import load_policies, read_agents
@@ -39,7 +39,7 @@ def parse_conditions(text: str) -> tuple[str, ...]:
     if text == "all":
         return AIR_CONDITIONS
     names = tuple(n.strip() for n in text.split(",") if n.strip())
-    unknown = [n for n in names if n not in AIR_CONDITIONS]
+    unknown = [n for n in names if n not in AIR_CONDITIONS + RETIRED_AIR_CONDITIONS]
     if unknown or not names:
         raise UsageError(f"--conditions {text!r}: {(unknown or [''])[0]!r} is unknown;"
                          f" allowed: 'all' or names joined by ',' from "
@@ -108,27 +108,50 @@ def cmd_robust(args: argparse.Namespace) -> None:
 
 
 def _condition(run: RunDir, condition, policy, env, table, spec: dict) -> None:
-    """One condition's rows and optimum, in conditions/NAME.csv and .json; the
+    """One condition's rows and references, in conditions/NAME.csv and .json; the
     policies fly in ``env`` (sweeps.recipe.flight_env of their run's spec)."""
     key = robust.condition_key(spec["seed"], condition.name)
-    rows = (robust.fly_agents(policy, condition, table, key, env)
-            + robust.fly_classical(condition, key))
-    reuse = (spec.get("optimum_from")
-             and condition.name not in spec.get("own_optimum", []))
-    if reuse:  # the same conditions and seed: the same air
-        opt = _optimum_from(Path(spec["optimum_from"]), condition.name)
-    elif condition.own_optimum:
-        opt = robust.optimum_R(condition, key, spec["restarts"],
-                               spec["iterations"], spec["fine_iterations"])
-    else:  # cue noise: the same air, so the same open-loop bound
-        opt = np.asarray(json.loads((run.path / CONDITIONS / "paper.json")
-                                    .read_text())["optimum_R"])
+    agent_rows, agent_actions = robust.fly_agents(policy, condition, table, key, env)
+    pilot_rows, pilot_actions = robust.fly_classical(condition, key)
+    rows = agent_rows + pilot_rows
+    random_R = _random_optimum(run, condition, key, spec)
+    seeds, flown_R = robust.warm_starts(
+        rows, np.concatenate([agent_actions, pilot_actions]), len(EVAL_STARTS))
+    warm_R = robust.optimum_R(condition, key, 0, spec["iterations"],
+                              spec["fine_iterations"], init_actions=seeds)
     folder = run.path / CONDITIONS
     if is_main():
         folder.mkdir(exist_ok=True)
     write_csv(folder / f"{condition.name}.csv", rows, overwrite=True)
+    fair = robust.fair_optimum(random_R, warm_R, flown_R)
+    if not condition.own_optimum:  # the paper's air: its reference bounds it too
+        fair = np.maximum(fair, _references(run.path, "paper")["optimum_R"])
     write_json(folder / f"{condition.name}.json",
-               {"optimum_R": opt.tolist(), "what": condition.what})
+               {"optimum_R": fair.tolist(),
+                "random_R": random_R.tolist(), "warm_R": warm_R.tolist(),
+                "flown_R": flown_R.tolist(), "what": condition.what})
+
+
+def _random_optimum(run: RunDir, condition, key, spec: dict) -> np.ndarray:
+    """B2 from random restarts alone, (8,) J/kg: from --optimum-from's folder,
+    optimised here, or (cue noise: the same air) the paper's air's."""
+    if (spec.get("optimum_from")
+            and condition.name not in spec.get("own_optimum", [])):
+        return _optimum_from(Path(spec["optimum_from"]), condition.name)
+    if condition.own_optimum:
+        return robust.optimum_R(condition, key, spec["restarts"], spec["iterations"],
+                                spec["fine_iterations"])
+    return _references(run.path, "paper")["random_R"]
+
+
+def _references(folder: Path, name: str) -> dict[str, np.ndarray]:
+    """A condition's references from conditions/NAME.json: optimum_R (what S5
+    scores against) and random_R (B2 from random restarts alone; a folder
+    written before the warm start holds it as optimum_R)."""
+    saved = json.loads((folder / CONDITIONS / f"{name}.json").read_text())
+    out = {k: np.asarray(v) for k, v in saved.items() if k.endswith("_R")}
+    out.setdefault("random_R", out["optimum_R"])
+    return out
 
 
 def _check_optimum_from(folder: Path, names, option: str = "--optimum-from"
@@ -143,7 +166,9 @@ def _check_optimum_from(folder: Path, names, option: str = "--optimum-from"
                f"seed {spec.get('seed')!r}")
         raise UsageError(f"{option} {folder}: {why}"
                          + "; allowed: a robust folder of seed 0 with every "
-                           "condition asked for")
+                           "condition asked for"
+                         + (f", or --own-optimum {','.join(missing)}"
+                            if missing and option == "--optimum-from" else ""))
     versions = spec.get("air_versions") or {}  # a folder without them: version 1
     current = {c.name: c.air_version for c in robust.CONDITIONS}
     stale = [n for n in names if versions.get(n, 1) != current[n]]
@@ -178,27 +203,38 @@ def _optimum_from(folder: Path, name: str) -> np.ndarray:
         rows = [r for r in read_csv(folder / OPTIMUM_CSV) if r["condition"] == name]
         if len(rows) == len(EVAL_STARTS):
             rows.sort(key=lambda r: int(r["eval_start"]))
-            return np.asarray([float(r["R"]) for r in rows])
+            column = "R_random" if "R_random" in rows[0] else "R"
+            return np.asarray([float(r[column]) for r in rows])
     if not file.is_file():
         raise UsageError(f"--optimum-from {folder}: no B2 for {name!r} yet; "
                          "allowed: continue with --resume once that folder has it")
-    return np.asarray(json.loads(file.read_text())["optimum_R"])
+    return _references(folder, name)["random_R"]
 
 
 def _write_outputs(run: RunDir, spec: dict) -> None:
     """robust.csv, optimum.csv, summary.json, robust.png and report.md."""
     names = spec["conditions"]
-    rows, optimum = [], {}
+    rows, refs = [], {}
     for name in names:
         rows += read_csv(run.path / CONDITIONS / f"{name}.csv")
-        optimum[name] = np.asarray(json.loads(
-            (run.path / CONDITIONS / f"{name}.json").read_text())["optimum_R"])
+        refs[name] = _references(run.path, name)
     write_csv(run.path / ROBUST_CSV, rows, overwrite=True)
+    columns = ("condition", "eval_start", "start_x", "start_y", *OPTIMUM_REFERENCES)
     opt_rows = [{"condition": n, "eval_start": s, "start_x": EVAL_STARTS[s][0],
-                 "start_y": EVAL_STARTS[s][1], "R": float(optimum[n][s])}
+                 "start_y": EVAL_STARTS[s][1],
+                 **{c: float(refs[n][k][s]) if k in refs[n] else ""
+                    for c, k in OPTIMUM_REFERENCES.items()}}
                 for n in names for s in range(len(EVAL_STARTS))]
-    write_csv(run.path / OPTIMUM_CSV, opt_rows,
-              columns=("condition", "eval_start", "start_x", "start_y", "R"),
-              overwrite=True)
+    write_csv(run.path / OPTIMUM_CSV, opt_rows, columns=columns, overwrite=True)
     what = {c.name: c.what for c in robust.CONDITIONS}
-    analysis.write_summary_and_report(run.path, run.manifest, rows, optimum, what)
+    analysis.write_summary_and_report(
+        run.path, run.manifest, rows, {n: refs[n]["optimum_R"] for n in names},
+        what, random_optimum={n: refs[n]["random_R"] for n in names})
+
+
+#: optimum.csv's reference columns (J/kg) and the conditions/NAME.json keys they
+#: hold: R, what S5 scores against (robust.fair_optimum); R_random, B2 from
+#: random restarts alone (the reference before the warm start); R_warm, B2
+#: warm-started from the flown flights; R_flown, the best flight flown there.
+OPTIMUM_REFERENCES = {"R": "optimum_R", "R_random": "random_R", "R_warm": "warm_R",
+                      "R_flown": "flown_R"}

@@ -13,10 +13,18 @@ import numpy as np
 
 from glider_jax import GaussianUpdraft
 from glider_jax.allen import AllenUpdraft
+from glider_jax.shear import ShearedWind
 from glider_jax.thermals import GedeonUpdraft, ThermalField
 from glider_jax.turbulence import von_karman_turbulence
 from glider_jax.varied_air import TYPICAL_CUE_NOISE
-from sweeps.spec import AIR_CONDITIONS, EVAL_STARTS, AgentSpec, cue_label, eval_params
+from sweeps.spec import (
+    AIR_CONDITIONS,
+    EVAL_STARTS,
+    RETIRED_AIR_CONDITIONS,
+    AgentSpec,
+    cue_label,
+    eval_params,
+)
 from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
 from sweeps.stages.pilot import classical_flights
 
@@ -81,10 +89,16 @@ CONDITIONS: tuple[Condition, ...] = (
               "(0, 0), (120, 80), (-100, 100), (60, -130) m",
               _field(_thermals([0, 120, -100, 60], [0, 80, 100, -130], [8, 6, 5, 7],
                                [50, 45, 40, 55]))),
-    Condition("wind-2", "the paper's thermal as a bubble drifting east with a "
-              "2 m/s wind", _field(_thermals([0], [0], [8], [50], 2.0, "bubble"))),
-    Condition("wind-4", "as wind-2 with 4 m/s",
-              _field(_thermals([0], [0], [8], [50], 4.0, "bubble"))),
+    Condition("lean-power", "the paper's thermal rising at 8 m/s from a fixed "
+              "source, leaning east in a wind that grows with height by the "
+              "Hellmann power law (exponent 1/7, 3 m/s at 100 m): its core is 33 m "
+              "downwind at 100 m and the air drifts through it",
+              _field(ShearedWind(u_ref=3.0, profile="power", carry="plume"))),
+    Condition("shear-log", "the paper's thermal as a bubble carried east at the "
+              "wind of 100 m, in a log-law wind (roughness 0.03 m, 5 m/s at "
+              "100 m): above or below 100 m the air drifts through it",
+              _field(ShearedWind(u_ref=5.0, profile="log", carry="bubble",
+                                 z_drift=100.0))),
     Condition("turbulence-light", "the paper's thermal plus von Karman turbulence "
               "that varies in space (MIL-F-8785C light sigma_w and L_w at 100 m, "
               "64 modes cut at the span; a frozen field per start)",
@@ -95,9 +109,17 @@ CONDITIONS: tuple[Condition, ...] = (
               lambda key: {"cue_noise_std": NOISE_LOW}, own_optimum=False),
     Condition("noise-high", "the paper's air, twice NOISE_LOW",
               lambda key: {"cue_noise_std": 2.0 * NOISE_LOW}, own_optimum=False),
+    # Retired: a bubble drifting with a uniform wind is the paper's task in the
+    # bubble's frame (the glider drifts with it); flown by name only, so that
+    # the folders that flew them redraw and resume.
+    Condition("wind-2", "the paper's thermal as a bubble drifting east with a "
+              "2 m/s wind", _field(_thermals([0], [0], [8], [50], 2.0, "bubble"))),
+    Condition("wind-4", "as wind-2 with 4 m/s",
+              _field(_thermals([0], [0], [8], [50], 4.0, "bubble"))),
 )
 NAMES = tuple(c.name for c in CONDITIONS)
-assert NAMES == AIR_CONDITIONS, "sweeps.spec.AIR_CONDITIONS lists CONDITIONS' names"
+assert NAMES == AIR_CONDITIONS + RETIRED_AIR_CONDITIONS, (
+    "sweeps.spec.AIR_CONDITIONS and RETIRED_AIR_CONDITIONS list CONDITIONS' names")
 
 
 def condition_key(seed: int, name: str) -> jax.Array:
@@ -126,34 +148,83 @@ def agent_flights(condition: Condition, table: list[AgentSpec], key: jax.Array
     return batch
 
 
-def fly_agents(policy, condition: Condition, table, key, env=None) -> list[dict]:
+def fly_agents(policy, condition: Condition, table, key, env=None
+               ) -> tuple[list[dict], np.ndarray]:
     """The agents' rows in ``condition`` (stage = the condition's name), flown in
-    ``env`` (sweeps.recipe.flight_env of the run's spec)."""
+    ``env`` (sweeps.recipe.flight_env of the run's spec), and each flight's
+    actions (n, T, 2) in [-1, 1] (what B2's warm start replays)."""
     batch = agent_flights(condition, table, key)
-    return rows(batch, fly(policy, batch, jax.random.fold_in(key, 1), env=env,
-                           label=condition.name), table)
+    flown = fly(policy, batch, jax.random.fold_in(key, 1), env=env,
+                label=condition.name)
+    return rows(batch, flown, table), np.asarray(flown["trajectory"]["action"])
 
 
-def fly_classical(condition: Condition, key) -> list[dict]:
-    """B3 from the eight starts in ``condition`` (the same air as the agents')."""
+def fly_classical(condition: Condition, key) -> tuple[list[dict], np.ndarray]:
+    """B3 from the eight starts in ``condition`` (the same air as the agents'):
+    its rows and actions (8, T, 2)."""
     starts = range(len(EVAL_STARTS))
     params = [condition_params(condition, s, (), key) for s in starts]
-    return classical_flights(params, list(starts), jax.random.fold_in(key, 2),
-                             stage=condition.name)[0]
+    out, traj = classical_flights(params, list(starts), jax.random.fold_in(key, 2),
+                                  stage=condition.name)
+    return out, np.asarray(traj["action"])
 
 
 def optimum_R(condition: Condition, key, restarts: int, iterations: int | None,
-              fine_iterations: int | None) -> np.ndarray:
-    """B2's R (8,) from the eight starts in ``condition`` (the same flights' air)."""
+              fine_iterations: int | None, init_actions=None) -> np.ndarray:
+    """B2's R (8,) from the eight starts in ``condition`` (the same flights' air):
+    ``restarts`` random initialisations each, or, given ``init_actions`` (8, m,
+    T, 2), those m sequences per start alone (restarts is then ignored)."""
     from pilots.optimum import optimise_starts
 
     params = [condition_params(condition, s, (), key)
               for s in range(len(EVAL_STARTS))]
+    if init_actions is not None:
+        restarts = int(np.shape(init_actions)[1])
     result = optimise_starts(params, jax.random.fold_in(key, 7), restarts=restarts,
-                             iterations=iterations, fine_iterations=fine_iterations)
+                             iterations=iterations, fine_iterations=fine_iterations,
+                             init_actions=init_actions)
     return np.asarray(result.R, np.float64)
 
 
+#: The agents' flights per start that seed B2's warm start (the best by R),
+#: besides the classical pilot's.
+WARM_AGENT_FLIGHTS = 3
+
+
+def warm_starts(rows: list[dict], actions: np.ndarray, n_starts: int,
+                agents_per_start: int = WARM_AGENT_FLIGHTS
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The action sequences that seed B2's warm start, (n_starts, m, T, 2) with
+    m = agents_per_start + 1: per start, B3's flight and the best agents'
+    (padded with the best flight where fewer flew), and the best finite R flown
+    from each start (n_starts,), J/kg. ``rows`` and ``actions`` (n, T, 2) are
+    the flights in the same order (agents' and B3's)."""
+    seeds, best = [], []
+    for s in range(n_starts):
+        here = [i for i, r in enumerate(rows) if int(r["eval_start"]) == s
+                and not r.get("nonfinite") and np.isfinite(r["R"])]
+        if not here:
+            raise ValueError(f"no finite flight from evaluation start {s}: B2's "
+                             "warm start needs one")
+        by_r = sorted(here, key=lambda i: -rows[i]["R"])
+        pilot = [i for i in by_r if rows[i]["agent_group"] == "B3"][:1]
+        agents_here = [i for i in by_r if rows[i]["agent_group"] != "B3"]
+        chosen = (pilot + agents_here[:agents_per_start])
+        chosen += [by_r[0]] * (agents_per_start + 1 - len(chosen))
+        seeds.append(np.clip(actions[chosen], -1.0, 1.0))
+        best.append(rows[by_r[0]]["R"])
+    return np.stack(seeds), np.asarray(best, np.float64)
+
+
+def fair_optimum(random_R: np.ndarray, warm_R: np.ndarray, flown_R: np.ndarray
+                 ) -> np.ndarray:
+    """The reference S5 scores against, (8,) J/kg: per start the best of B2 from
+    random restarts, B2 warm-started from the flown flights, and the best flight
+    flown there, so at least as good as every pilot flown from that start. An
+    open-loop bound with foreknowledge of the air (every gust included)."""
+    return np.maximum(np.maximum(random_R, warm_R), flown_R)
+
+
 __all__ = ["CONDITIONS", "NAMES", "NOISE_LOW", "Condition", "agent_flights",
-           "condition_key", "condition_params", "fly_agents", "fly_classical",
-           "optimum_R"]
+           "WARM_AGENT_FLIGHTS", "condition_key", "condition_params", "fair_optimum",
+           "fly_agents", "fly_classical", "optimum_R", "warm_starts"]
