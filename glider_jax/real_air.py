@@ -14,11 +14,12 @@ mixture (``RealAirDistribution``, every number a choice named in its comments):
   ``p_gedeon`` (else the paper's Gaussian), the first near the origin and the
   others ``others_distance`` from it, strengths and radii uniform;
 
-and on every non-paper draw, each with its own probability, a horizontal wind in
-which the thermals drift as bubbles, von Karman turbulence (glider_jax.turbulence,
-carried by that wind, ``turbulence_modes`` modes; 0 to ``max_turbulence`` times
-MIL-F-8785C's moderate sigma_w at 100 m) and white cue noise (0 to ``max_noise``
-times TYPICAL_CUE_NOISE).
+and on every non-paper draw, each with its own probability, a horizontal wind
+(uniform, or growing with height by a power law of drawn exponent) in which the
+thermals drift as bubbles or lean as plumes, von Karman turbulence
+(glider_jax.turbulence, carried by the wind of 100 m, ``turbulence_modes`` modes;
+0 to ``max_turbulence`` times MIL-F-8785C's moderate sigma_w at 100 m) and white
+cue noise (0 to ``max_noise`` times TYPICAL_CUE_NOISE).
 
 Curriculum: a difficulty d in [0, 1] scales every departure from the paper's air
 (strength and radius from 8 m/s and 50 m, the centre offset, the wind, gust and
@@ -48,6 +49,7 @@ from flax import struct
 from glider_jax.allen import AllenUpdraft, allen_scales
 from glider_jax.env import Box, auto_reset_step
 from glider_jax.env_params import EnvParams
+from glider_jax.shear import power_factor
 from glider_jax.thermals import GAUSSIAN_MAX_SLOPE, GEDEON_MAX_SLOPE, ThermalField
 from glider_jax.turbulence import von_karman_turbulence
 from glider_jax.varied_air import TYPICAL_CUE_NOISE, WIDEST_GUST_MARGIN, _scaled
@@ -73,7 +75,17 @@ class RealAirDistribution:
     allen_z_i: float = 1496.5  # m, Allen's mixing-layer depth (S5's)
     allen_altitude: tuple[float, float] = (100.0, 300.0)  # m, start (d = 1)
     p_wind: float = 0.5
-    max_wind: float = 4.0  # m/s, uniform speed, uniform direction
+    max_wind: float = 4.0  # m/s at 100 m, uniform speed, uniform direction
+    #: of the windy draws: the wind grows with height by the power law, its
+    #: Hellmann exponent uniform in shear_exponent (0.05: unstable air over the
+    #: sea, 0.4: stable air over rough land; 1/7, neutral air over open land,
+    #: inside), else it is uniform
+    p_shear: float = 0.5
+    shear_exponent: tuple[float, float] = (0.05, 0.4)
+    #: of the windy draws: the thermals rise from fixed sources and lean
+    #: downwind (plumes; the air drifts through them), else they drift with
+    #: the wind of 100 m (bubbles)
+    p_plume: float = 0.5
     p_turbulence: float = 0.5
     #: the share of the paper's-air draws that carry turbulence as the others do
     p_paper_turbulence: float = 0.0
@@ -85,8 +97,9 @@ class RealAirDistribution:
     min_difficulty: float = 0.0
 
     def __post_init__(self):
-        for name in ("p_paper", "p_allen", "p_gedeon", "p_wind", "p_turbulence",
-                     "p_paper_turbulence", "p_noise", "min_difficulty"):
+        for name in ("p_paper", "p_allen", "p_gedeon", "p_wind", "p_shear",
+                     "p_plume", "p_turbulence", "p_paper_turbulence", "p_noise",
+                     "min_difficulty"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"RealAirDistribution.{name} = {v!r} is out of "
@@ -95,7 +108,7 @@ class RealAirDistribution:
             raise ValueError("RealAirDistribution: max_thermals and "
                              "turbulence_modes must be >= 1, ramp_steps >= 0")
         for name in ("w0", "radius", "others_distance", "allen_w_star",
-                     "allen_altitude"):
+                     "allen_altitude", "shear_exponent"):
             lo, hi = getattr(self, name)
             if not 0.0 < lo <= hi:
                 raise ValueError(f"RealAirDistribution.{name} = {(lo, hi)!r}: "
@@ -129,8 +142,10 @@ class DrawnRealAir:
         t = jnp.asarray(t, dtype)
         wind = jnp.asarray(self.wind, dtype)
         shift = jnp.stack([wind[0] * t, wind[1] * t, jnp.zeros((), dtype)])
-        allen = self.allen.wind_ned(pos_ned - shift, t)
-        allen = allen + jnp.stack([wind[0], wind[1], jnp.zeros((), dtype)])
+        allen = self.allen.wind_ned(pos_ned - shift, t)  # a bubble at 100 m
+        grow = power_factor(-pos_ned[..., 2], self.gaussian.shear_exponent)
+        allen = allen + jnp.stack([wind[0] * grow, wind[1] * grow,
+                                   jnp.zeros_like(grow)], axis=-1).astype(dtype)
         return (w[0] * self.gaussian.wind_ned(pos_ned, t)
                 + w[1] * self.gedeon_field.wind_ned(pos_ned, t)
                 + w[2] * allen + self.gust.gust_ned(pos_ned, t))
@@ -161,19 +176,37 @@ class AirDraw:
     difficulty: jax.Array
 
     def record(self) -> jax.Array:
-        """(7,) float: kind, thermals, wind, turbulence, noise, difficulty,
-        start altitude (info["air"] of every step)."""
+        """(9,) float: RECORD_FIELDS (info["air"] of every step)."""
+        air = self.air.gaussian
         return jnp.stack([jnp.asarray(x, jnp.float32) for x in (
             self.kind, self.n_thermals, self.wind_speed, self.turbulence,
-            self.noise, self.difficulty, self.start_altitude)])
+            self.noise, self.difficulty, self.start_altitude, air.shear_exponent,
+            air.plume)])
 
 
+#: AirDraw.record's entries: the kind index into KINDS, the thermals, the wind
+#: at 100 m (m/s), the turbulence and noise factors, the difficulty, the start
+#: altitude (m), the wind's Hellmann exponent (0: uniform) and the plume flag.
 RECORD_FIELDS = ("kind", "n_thermals", "wind_speed", "turbulence", "noise",
-                 "difficulty", "start_altitude")
+                 "difficulty", "start_altitude", "shear_exponent", "plume")
 
 
 def _lerp(base, value, d):
     return base + d * (value - base)
+
+
+def _shear_and_plume(dist: RealAirDistribution, key: jax.Array, d: jax.Array,
+                     windy: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The wind's Hellmann exponent (d x a uniform draw; 0 for a uniform wind)
+    and the plume flag (1.: the thermals lean) of a draw with wind ``windy``;
+    from a key of their own, so the other draws do not move."""
+    k = jax.random.split(key, 3)
+    sheared = windy & (jax.random.uniform(k[0], ()) < dist.p_shear)
+    exponent = jnp.where(sheared, d * jax.random.uniform(
+        k[1], (), minval=dist.shear_exponent[0], maxval=dist.shear_exponent[1]),
+        0.0)
+    plume = windy & (jax.random.uniform(k[2], ()) < dist.p_plume)
+    return exponent, plume.astype(jnp.float32)
 
 
 def draw_real_air(dist: RealAirDistribution, key: jax.Array,
@@ -218,8 +251,11 @@ def draw_real_air(dist: RealAirDistribution, key: jax.Array,
         k_w[1], (), maxval=dist.max_wind), 0.0)
     heading = jax.random.uniform(ks[11], (), maxval=2.0 * jnp.pi)
     north, east = speed * jnp.cos(heading), speed * jnp.sin(heading)
+    exponent, plume = _shear_and_plume(dist, jax.random.fold_in(key, 16), d,
+                                       speed > 0.0)
     th = {"x_c": x_c, "y_c": y_c, "w0": w0, "radius": radius, "north": north,
-          "east": east, "drift": "bubble"}
+          "east": east, "shear_exponent": exponent, "plume": plume,
+          "drift": "blend"}
     gaussian = ThermalField(**th, profile="gaussian")
     gedeon = ThermalField(**th, profile="gedeon")
 
@@ -339,7 +375,8 @@ def _air_extras(names, params: EnvParams, state: RealAirState) -> jax.Array:
         "centre": jnp.clip(ahead_right(dx, dy), -300.0, 300.0),
         "strength": w0[None], "radius": radius[None],
         "gust": state.draw.air.gust.gust_ned(flight.pos_ned, t),
-        "wind": ahead_right(state.draw.air.wind[0], state.draw.air.wind[1]),
+        "wind": ahead_right(*(state.draw.air.wind * power_factor(
+            -flight.pos_ned[2], state.draw.air.gaussian.shear_exponent))),
         "time_left": ((params.episode_steps - step) / params.episode_steps)[None],
     }
     return jnp.concatenate([jnp.asarray(parts[n], jnp.float32).reshape(-1)

@@ -47,6 +47,22 @@ HELLMANN_OPEN_LAND = 1.0 / 7.0
 ROUGHNESS_OPEN_FLAT = 0.03
 
 
+def power_factor(z: jax.Array, exponent, z_ref=100.0, floor=1.0) -> jax.Array:
+    """u(z) / u(z_ref) of the power law, (z / z_ref)^exponent, held below floor m;
+    exponent 0: a uniform wind."""
+    return (jnp.maximum(jnp.asarray(z), floor) / z_ref) ** exponent
+
+
+def power_factor_integral(z: jax.Array, exponent, z_ref=100.0, floor=1.0
+                          ) -> jax.Array:
+    """int_0^z power_factor dz' (m) for z >= 0, analytic (exponent 0: z)."""
+    z = jnp.maximum(jnp.asarray(z), 0.0)
+    below = power_factor(floor, exponent, z_ref, floor) * jnp.minimum(z, floor)
+    p = 1.0 + exponent
+    high = jnp.maximum(z, floor)
+    return below + (high ** p - floor ** p) / (p * z_ref ** exponent)
+
+
 @struct.dataclass
 class ShearedWind:
     """A field in a horizontal wind whose speed grows with height (see the
@@ -68,30 +84,27 @@ class ShearedWind:
 
     def speed(self, z: jax.Array) -> jax.Array:
         """u(z) m/s at height z m (held at u(floor) below the floor)."""
-        z = jnp.maximum(jnp.asarray(z), self.floor)
         if self.profile == "log":
+            z = jnp.maximum(jnp.asarray(z), self.floor)
             return (self.u_ref * jnp.log(z / self.roughness)
                     / jnp.log(self.z_ref / self.roughness))
-        return self.u_ref * (z / self.z_ref) ** self.exponent
-
-    def _integral_above_floor(self, z: jax.Array) -> jax.Array:
-        """int_floor^z u(z') dz' (m^2/s) for z >= floor, analytic."""
-        zf = jnp.asarray(self.floor)
-        if self.profile == "log":
-            def antiderivative(s):
-                return s * jnp.log(s / self.roughness) - s
-            return (self.u_ref * (antiderivative(z) - antiderivative(zf))
-                    / jnp.log(self.z_ref / self.roughness))
-        p = 1.0 + self.exponent
-        return (self.u_ref / self.z_ref ** self.exponent
-                * (z ** p - zf ** p) / p)
+        return self.u_ref * power_factor(z, self.exponent, self.z_ref, self.floor)
 
     def lean(self, z: jax.Array) -> jax.Array:
         """The plume's downwind offset at height z m: int_0^z u / w_core dz', m."""
+        if self.profile == "power":
+            return (self.u_ref * power_factor_integral(z, self.exponent, self.z_ref,
+                                                       self.floor) / self.w_core)
         z = jnp.maximum(jnp.asarray(z), 0.0)
-        below = self.speed(self.floor) * jnp.minimum(z, self.floor)
-        above = self._integral_above_floor(jnp.maximum(z, self.floor))
-        return (below + above) / self.w_core
+        zf, high = jnp.asarray(self.floor), jnp.maximum(z, self.floor)
+
+        def antiderivative(s):
+            return s * jnp.log(s / self.roughness) - s
+
+        above = (self.u_ref * (antiderivative(high) - antiderivative(zf))
+                 / jnp.log(self.z_ref / self.roughness))
+        return (self.speed(self.floor) * jnp.minimum(z, self.floor) + above
+                ) / self.w_core
 
     def _unit(self, dtype) -> jax.Array:
         d = jnp.asarray(self.direction, dtype)

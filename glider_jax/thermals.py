@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from glider_jax.shear import power_factor, power_factor_integral
 from glider_jax.updraft import StillAir
 from glider_jax.validation import check_range
 
@@ -108,9 +109,11 @@ class WithWind:
 
 
 #: ThermalField's drift modes: the centres stay, move with the wind (a bubble:
-#: x_c(t) = x0 + W t), or the column leans downwind by W z / w (a plume, as
-#: ArduPilot's SITL thermals lean).
-DRIFT_MODES = ("none", "bubble", "plume")
+#: x_c(t) = x0 + W t), the column leans downwind by W z / w (a plume, as
+#: ArduPilot's SITL thermals lean; W int_0^z (z'/100 m)^a dz' / w in a sheared
+#: wind), or "blend": the leaf ``plume`` (0: bubble, 1: plume) chooses per field,
+#: so that a vmapped batch mixes both.
+DRIFT_MODES = ("none", "bubble", "plume", "blend")
 
 
 @struct.dataclass
@@ -118,7 +121,10 @@ class ThermalField:
     """Several thermals summed: arrays (N,) of centres x_c, y_c (m), strengths w0
     (m/s) and radii (m), a fixed N so the field vmaps; profile "gaussian"
     (exp(-(r/R)^2), the paper's shape with spread = R^2) or "gedeon". The air also
-    moves with the horizontal wind (north, east) m/s; drift in DRIFT_MODES."""
+    moves with the horizontal wind (north, east) m/s at 100 m, which grows with
+    height z by the power law (z / 100 m)^shear_exponent (glider_jax.shear; 0: a
+    uniform wind); drift in DRIFT_MODES: a bubble moves with the wind of 100 m,
+    a plume leans by int_0^z wind dz' / w0."""
 
     x_c: jax.Array = struct.field(default_factory=lambda: np.array([0.0]))
     y_c: jax.Array = struct.field(default_factory=lambda: np.array([0.0]))
@@ -126,16 +132,24 @@ class ThermalField:
     radius: jax.Array = struct.field(default_factory=lambda: np.array([50.0]))
     north: float = 0.0
     east: float = 0.0
+    shear_exponent: float = 0.0
+    plume: float = 0.0
     profile: str = struct.field(pytree_node=False, default="gaussian")
     drift: str = struct.field(pytree_node=False, default="none")
 
     def centres(self, z: jax.Array, t: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Thermal centres (..., N) in m at height z (...,) m and time t s."""
         x0, y0 = jnp.asarray(self.x_c), jnp.asarray(self.y_c)
+        bubble = jnp.asarray(t)[..., None] * jnp.ones_like(x0)
+        # a thermal of w0 = 0 (a padded slot) leans as one of 0.1 m/s: finite
+        rise = jnp.maximum(jnp.abs(jnp.asarray(self.w0)), 0.1)
+        plume = power_factor_integral(z, self.shear_exponent)[..., None] / rise
         if self.drift == "bubble":
-            shift = jnp.asarray(t)[..., None] * jnp.ones_like(x0)
+            shift = bubble
         elif self.drift == "plume":
-            shift = jnp.maximum(z, 0.0)[..., None] / jnp.abs(jnp.asarray(self.w0))
+            shift = plume
+        elif self.drift == "blend":
+            shift = bubble + self.plume * (plume - bubble)
         else:
             shift = jnp.zeros_like(x0)
         return x0 + self.north * shift, y0 + self.east * shift
@@ -150,8 +164,8 @@ class ThermalField:
 
     def wind_ned(self, pos_ned: jax.Array, t: jax.Array) -> jax.Array:
         up = self.updraft(pos_ned, jnp.asarray(t, pos_ned.dtype))
-        zero = jnp.zeros_like(up)
-        return jnp.stack([zero + self.north, zero + self.east, -up], axis=-1)
+        grow = power_factor(-pos_ned[..., 2], self.shear_exponent).astype(up.dtype)
+        return jnp.stack([grow * self.north, grow * self.east, -up], axis=-1)
 
     def updraft_bounds(self):
         """Sums over the thermals of |w0| and |w0| slope / R (an upper bound)."""
@@ -170,6 +184,9 @@ class ThermalField:
         check_range("ThermalField.radius", self.radius, low=1.0, high=1e4)
         check_range("ThermalField.north", self.north, low=-30.0, high=30.0)
         check_range("ThermalField.east", self.east, low=-30.0, high=30.0)
+        check_range("ThermalField.shear_exponent", self.shear_exponent, low=0.0,
+                    high=1.0)
+        check_range("ThermalField.plume", self.plume, low=0.0, high=1.0)
         if self.profile not in ("gaussian", "gedeon"):
             raise ValueError(f"ThermalField.profile = {self.profile!r}: allowed: "
                              "'gaussian', 'gedeon'")

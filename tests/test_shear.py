@@ -81,3 +81,60 @@ def test_the_bubble_drifts_with_the_wind_at_its_height():
 def test_bad_input_names_the_field(changes, needle):
     with pytest.raises(ValueError, match=needle):
         ShearedWind(**changes).validate()
+
+
+def test_a_thermal_field_in_a_sheared_wind_by_the_power_law():
+    """ThermalField: a uniform wind's plume leans W z / w (its old rule); with a
+    Hellmann exponent the wind at z is W (z / 100)^a, the plume's lean is
+    W int_0^z (z'/100)^a dz' / w, and 'blend' is the bubble at 0, the plume at 1."""
+    from glider_jax.shear import power_factor_integral
+    from glider_jax.thermals import ThermalField
+
+    base = dict(north=2.0, east=0.0, w0=np.array([8.0]))
+    z = jnp.asarray([50.0, 300.0])
+    uniform = ThermalField(**base, drift="plume")
+    np.testing.assert_allclose(uniform.centres(z, 0.0)[0][:, 0], 2.0 * z / 8.0,
+                               rtol=1e-6)
+    sheared = ThermalField(**base, shear_exponent=0.25, drift="plume").validate()
+    lean = np.asarray(sheared.centres(z, 0.0)[0][:, 0])
+    np.testing.assert_allclose(lean, 2.0 * np.asarray(
+        power_factor_integral(z, 0.25)) / 8.0, rtol=1e-6)
+    pos = jnp.asarray([[0.0, 0.0, -50.0], [0.0, 0.0, -300.0]])
+    np.testing.assert_allclose(np.asarray(sheared.wind_ned(pos, 0.0))[:, 0],
+                               2.0 * (np.asarray(z) / 100.0) ** 0.25, rtol=1e-6)
+    for plume, expect in ((0.0, 2.0 * 7.0), (1.0, lean[1])):
+        blend = ThermalField(**base, shear_exponent=0.25, plume=plume,
+                             drift="blend")
+        assert float(blend.centres(z, 7.0)[0][1, 0]) == pytest.approx(expect,
+                                                                    rel=1e-6)
+    with pytest.raises(ValueError, match="ThermalField.shear_exponent"):
+        ThermalField(shear_exponent=1.5).validate()
+
+
+def test_real_air_draws_sheared_winds_and_plumes_in_their_proportions():
+    """Of the windy draws, p_shear carry an exponent uniform in its range and
+    p_plume lean; calm draws carry neither; and the other draws do not move
+    when the new ones change (their own key)."""
+    from glider_jax.real_air import RECORD_FIELDS, RealAirDistribution, draw_real_air
+
+    n = 4000
+
+    def draws(**kw):
+        dist = RealAirDistribution(p_paper=0.0, p_wind=0.5, **kw)
+        keys = jax.random.split(jax.random.PRNGKey(3), n)
+        rec = jax.jit(jax.vmap(lambda k: draw_real_air(dist, k).record()))(keys)
+        return dict(zip(RECORD_FIELDS, np.asarray(rec).T, strict=True))
+
+    f = draws(p_shear=0.3, p_plume=0.6, shear_exponent=(0.1, 0.3))
+    windy = f["wind_speed"] > 0
+    sheared = f["shear_exponent"] > 0
+    assert not np.any(sheared & ~windy) and not np.any((f["plume"] > 0) & ~windy)
+    tol = 4 * np.sqrt(0.25 / windy.sum())
+    assert abs(sheared[windy].mean() - 0.3) < tol
+    assert abs((f["plume"][windy] > 0).mean() - 0.6) < tol
+    a = f["shear_exponent"][sheared]
+    assert a.min() >= 0.1 and a.max() <= 0.3 and a.max() > 0.29 and a.min() < 0.11
+    g = draws(p_shear=0.0, p_plume=0.0)
+    assert not g["shear_exponent"].any() and not g["plume"].any()
+    for name in RECORD_FIELDS[:7]:
+        np.testing.assert_array_equal(f[name], g[name])
