@@ -188,7 +188,7 @@ def test_the_reference_is_at_least_every_source():
 def test_a_flown_flight_replayed_open_loop_scores_its_R_and_warms_B2(name):
     """B3's flights from two starts, their actions replayed open loop by B2's
     exact scorer, give the flights' own R (the air is frozen per start), and B2
-    warm-started from them alone is at least that R."""
+    warm-started from them alone scores them so and keeps at least that."""
     from pilots.optimum import optimise_starts, rollout
 
     condition = {c.name: c for c in robust.CONDITIONS}[name]
@@ -202,7 +202,12 @@ def test_a_flown_flight_replayed_open_loop_scores_its_R_and_warms_B2(name):
                              iterations=2, fine_iterations=1,
                              init_actions=actions[:2, None])
     for s in (0, 1):
-        assert float(result.R[s]) >= rows[s]["R"] - 0.5
+        # B2 keeps the best of what it scored, its seed included; the seed's
+        # score in a batch of two starts differs from the flight's alone at
+        # float level, and that grows chaotically in turbulence (seen: -0.8 of
+        # 3,728 J/kg from start 0, +5.9 of 4,535 from start 1: 0.13 %)
+        assert float(result.R[s]) >= float(result.init_R[s])
+        assert float(result.init_R[s]) == pytest.approx(rows[s]["R"], rel=1e-2)
     with pytest.raises(ValueError, match="one set per start"):
         optimise_starts(params, jax.random.PRNGKey(1), restarts=1, iterations=2,
                         fine_iterations=1, init_actions=actions[:3, None])
