@@ -5,6 +5,7 @@ glider to soar autonomously"). Pure functions: jit, vmap and grad apply througho
 
 from glider_jax.airframe import Airframe
 from glider_jax.allen import AllenUpdraft
+from glider_jax.condition_env import ConditionEnv
 from glider_jax.cues import CUE_NAMES, CUE_UNITS, NUM_CUES
 from glider_jax.env import (
     CRITIC_EXTRAS,
@@ -14,7 +15,7 @@ from glider_jax.env import (
     cue_mask_from_names,
 )
 from glider_jax.env_params import EnvParams, make_env_params
-from glider_jax.flight import fly
+from glider_jax.flight import simulate_open_loop
 from glider_jax.memory import CueMemory
 from glider_jax.shear import ShearedWind
 from glider_jax.state import FlightState
@@ -31,6 +32,7 @@ __all__ = [
     "Airframe",
     "AllenUpdraft",
     "Box",
+    "ConditionEnv",
     "CueMemory",
     "EnvParams",
     "EnvState",
@@ -45,7 +47,7 @@ __all__ = [
     "ShearedWind",
     "WithWind",
     "cue_mask_from_names",
-    "fly",
+    "simulate_open_loop",
     "make_env_params",
     "trim_glide",
     "von_karman_turbulence",

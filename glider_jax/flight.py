@@ -1,4 +1,6 @@
-"""Open-loop flight: surfaces held piecewise constant, integrated by RK4."""
+"""Open-loop simulation: control surfaces held piecewise constant, integrated
+by RK4 (no pilot: to "fly", in this project, is for a pilot to fly an episode
+of the env)."""
 
 from __future__ import annotations
 
@@ -13,8 +15,9 @@ from glider_jax.integrate import rk4_step
 from glider_jax.state import FlightState
 from glider_jax.updraft import StillAir
 
-#: Largest RK4 step (s) that ``fly`` takes when it picks the sub-steps itself; see
-#: ``physics_step_s`` in the environment for the measured error behind it.
+#: Largest RK4 step (s) that ``simulate_open_loop`` takes when it picks the
+#: sub-steps itself; see ``physics_step_s`` in the environment for the measured
+#: error behind it.
 MAX_OPEN_LOOP_STEP = 0.01
 
 
@@ -25,7 +28,7 @@ def _default_substeps(dt) -> int:
         return 1
 
 
-def fly(
+def simulate_open_loop(
     state: FlightState,
     surfaces: jax.Array,
     *,

@@ -46,6 +46,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from glider_jax.air_wrapper import AirWrapper
 from glider_jax.allen import AllenUpdraft, allen_scales
 from glider_jax.env import Box, auto_reset_step
 from glider_jax.env_params import EnvParams
@@ -383,7 +384,7 @@ def _air_extras(names, params: EnvParams, state: RealAirState) -> jax.Array:
                             for n in AIR_EXTRAS if n in names])
 
 
-class RealAirEnv:
+class RealAirEnv(AirWrapper):
     """``inner`` (SoaringEnv's contract) in air drawn per episode from ``dist``
     (module docstring); gymnax 1.x keys, a privileged critic observation and raw
     ``step_env``; info["air"] holds the draw's record (AirDraw.record)."""
@@ -401,35 +402,18 @@ class RealAirEnv:
         self.distribution = distribution
         self.critic_air = tuple(n for n in AIR_EXTRAS if n in critic_air)
         self.obs_bounds = obs_bounds
-        self.num_actions = getattr(inner, "num_actions", 2)
 
     def _key(self):
         return (type(self), self.inner, self.distribution, self.critic_air,
                 self.obs_bounds)
-
-    def __eq__(self, other: object) -> bool:
-        return type(other) is type(self) and other._key() == self._key()
-
-    def __hash__(self) -> int:
-        return hash(self._key())
-
-    @property
-    def default_params(self) -> EnvParams:
-        return self.inner.default_params
 
     def _bounds_params(self, params: EnvParams) -> EnvParams:
         if self.obs_bounds == "paper":
             return params
         return params.replace(updraft=widest_bounds(self.distribution))
 
-    def observation_space(self, params: EnvParams):
-        return self.inner.observation_space(self._bounds_params(params))
-
-    def action_space(self, params: EnvParams):
-        return self.inner.action_space(params)
-
     def critic_observation_space(self, params: EnvParams):
-        box = self.inner.critic_observation_space(self._bounds_params(params))
+        box = super().critic_observation_space(params)
         if not self.critic_air:
             return box
         lows, highs = [box.low], [box.high]
@@ -442,14 +426,16 @@ class RealAirEnv:
         return Box(low=low, high=high, shape=low.shape, dtype=low.dtype)
 
     @staticmethod
-    def _episode(params: EnvParams, draw: AirDraw) -> EnvParams:
+    def _with_draw(params: EnvParams, draw: AirDraw) -> EnvParams:
         return params.replace(updraft=draw.air, cue_noise_std=draw.noise_std,
                               start_altitude=draw.start_altitude)
 
+    def _episode(self, params: EnvParams, state: RealAirState) -> EnvParams:
+        return self._with_draw(params, state.draw)
+
     def critic_observation(self, params: EnvParams | None, state: RealAirState):
         params = self.default_params if params is None else params
-        critic = self.inner.critic_observation(self._episode(params, state.draw),
-                                               state.env)
+        critic = super().critic_observation(params, state)
         if not self.critic_air:
             return critic
         extras = _air_extras(self.critic_air, params, state)
@@ -458,7 +444,7 @@ class RealAirEnv:
     def _reset_at(self, key, params: EnvParams, count):
         d = self.distribution.difficulty(count)
         draw = draw_real_air(self.distribution, jax.random.fold_in(key, 2), d)
-        obs, env_state = self.inner.reset(key, self._episode(params, draw))
+        obs, env_state = self.inner.reset(key, self._with_draw(params, draw))
         return obs, RealAirState(env=env_state, draw=draw,
                                  count=jnp.asarray(count, jnp.int32))
 
@@ -469,13 +455,13 @@ class RealAirEnv:
         return self._reset_at(key, params, 0)
 
     def step_env(self, key, state: RealAirState, action, params=None):
-        """One step in the episode's air, without auto-reset."""
-        params = self.default_params if params is None else params
-        obs, env_state, reward, terminated, truncated, info = self.inner.step_env(
-            key, state.env, action, self._episode(params, state.draw))
+        """One step in the episode's air, without auto-reset; the step count
+        goes on and info["air"] records the draw."""
+        obs, state_out, reward, terminated, truncated, info = super().step_env(
+            key, state, action, params)
         info = dict(info, air=state.draw.record())
-        return (obs, state.replace(env=env_state, count=state.count + 1), reward,
-                terminated, truncated, info)
+        return (obs, state_out.replace(count=state.count + 1), reward, terminated,
+                truncated, info)
 
     def step(self, key, state: RealAirState, action, params=None):
         """One step; at the episode's end a reset into new air, drawn at the

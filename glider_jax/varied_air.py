@@ -23,7 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from glider_jax.env import EnvState, SoaringEnv, auto_reset_step
+from glider_jax.air_wrapper import AirWrapper
+from glider_jax.env import EnvState, SoaringEnv
 from glider_jax.env_params import EnvParams
 from glider_jax.thermals import (
     GAUSSIAN_MAX_SLOPE,
@@ -155,11 +156,10 @@ def _with_air(params: EnvParams, air: DrawnAir, noise_std: jax.Array) -> EnvPara
     return params.replace(updraft=air, cue_noise_std=noise_std)
 
 
-class VariedAirEnv:
+class VariedAirEnv(AirWrapper):
     """SoaringEnv in air drawn per episode (module docstring); the same contract
-    (gymnax 1.x keys, the privileged critic observation, raw ``step_env``)."""
-
-    num_actions = SoaringEnv.num_actions
+    (gymnax 1.x keys, the privileged critic observation, raw ``step_env``;
+    glider_jax.air_wrapper)."""
 
     def __init__(self, distribution: AirDistribution = AirDistribution(),
                  critic_extras: tuple[str, ...] | None = None):
@@ -168,37 +168,14 @@ class VariedAirEnv:
         self.distribution = distribution
         self._widest = widest_air(distribution)
 
-    def __eq__(self, other: object) -> bool:
-        return (type(other) is type(self) and other.inner == self.inner
-                and other.distribution == self.distribution)
-
-    def __hash__(self) -> int:
-        return hash((type(self), self.inner, self.distribution))
-
-    @property
-    def default_params(self) -> EnvParams:
-        return self.inner.default_params
+    def _key(self):
+        return (type(self), self.inner, self.distribution)
 
     def _bounds_params(self, params: EnvParams) -> EnvParams:
         return params.replace(updraft=self._widest)
 
-    def observation_space(self, params: EnvParams):
-        return self.inner.observation_space(self._bounds_params(params))
-
-    def action_space(self, params: EnvParams):
-        return self.inner.action_space(params)
-
-    def critic_observation_space(self, params: EnvParams):
-        return self.inner.critic_observation_space(self._bounds_params(params))
-
-    @staticmethod
-    def _episode(params: EnvParams, state: VariedAirState) -> EnvParams:
+    def _episode(self, params: EnvParams, state: VariedAirState) -> EnvParams:
         return _with_air(params, state.air, state.noise_std)
-
-    def critic_observation(self, params: EnvParams | None, state: VariedAirState):
-        params = self.default_params if params is None else params
-        return self.inner.critic_observation(self._episode(params, state),
-                                             state.env)
 
     def reset(self, key: jax.Array, params: EnvParams | None = None):
         """The episode's air and noise from fold_in(key, 2), then SoaringEnv's
@@ -207,16 +184,3 @@ class VariedAirEnv:
         air, noise = draw_air(self.distribution, jax.random.fold_in(key, 2))
         obs, env_state = self.inner.reset(key, _with_air(params, air, noise))
         return obs, VariedAirState(env=env_state, air=air, noise_std=noise)
-
-    def step_env(self, key, state: VariedAirState, action, params=None):
-        """One agent step in the episode's air, without auto-reset."""
-        params = self.default_params if params is None else params
-        obs, env_state, reward, terminated, truncated, info = self.inner.step_env(
-            key, state.env, action, self._episode(params, state))
-        return (obs, state.replace(env=env_state), reward, terminated, truncated,
-                info)
-
-    def step(self, key, state: VariedAirState, action, params=None):
-        """One agent step; at the episode's end a reset into new air (gymnax)."""
-        params = self.default_params if params is None else params
-        return auto_reset_step(self, key, state, action, params)

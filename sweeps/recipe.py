@@ -14,10 +14,11 @@ import dataclasses
 import numpy as np
 
 import agents
-from glider_jax import CueMemory, SoaringEnv
+from glider_jax import ConditionEnv, CueMemory, SoaringEnv
 from glider_jax.real_air import AIR_EXTRAS, RealAirDistribution, RealAirEnv
 from glider_jax.smooth_breaks import SmoothBreaks
 from glider_jax.varied_air import VariedAirEnv
+from sweeps import airs
 from sweeps.spec import (
     SHAC_CHUNK_STEPS,
     SHAC_LOG_INTERVAL,
@@ -122,8 +123,10 @@ def real_air_env(spec: StudySpec) -> RealAirEnv:
 
 
 def training_env(spec: StudySpec):
-    """SoaringEnv, or in varied air VariedAirEnv (a new draw each episode), or
-    in real air real_air_env; TD3 keeps the spec's actor memory itself
+    """The env of the spec's air (sweeps.airs): SoaringEnv in the paper's air,
+    VariedAirEnv in varied air (a new draw each episode), real_air_env in real
+    air, and in any other air ConditionEnv around policy_env (the air's
+    changes drawn per episode). TD3 keeps the spec's actor memory itself
     (td3_config's history_frames), SHAC trains on CueMemory's (with_memory)
     and with the smooth break margins its loss weights rewards by
     (glider_jax.smooth_breaks)."""
@@ -132,8 +135,10 @@ def training_env(spec: StudySpec):
     elif spec.air == "varied":
         env = VariedAirEnv()
         env = env if spec.learner == "td3" else with_memory(env, spec)
-    else:  # the paper's air
+    elif spec.air == "paper":
         env = policy_env(spec)
+    else:
+        env = ConditionEnv(policy_env(spec), airs.air(spec.air).changes)
     return SmoothBreaks(env) if spec.learner == "shac" else env
 
 

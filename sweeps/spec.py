@@ -16,6 +16,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+# Every air a study trains or flies in, from the one registry (sweeps.airs,
+# which imports the simulator only when an air is drawn): AIRS for
+# StudySpec.air, AIR_CONDITIONS for S5's 'all', the retired ones by name only.
+from sweeps.airs import AIR_CONDITIONS, AIRS, RETIRED_AIR_CONDITIONS  # noqa: F401
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -65,19 +70,8 @@ SHAC_LOG_INTERVAL = 4_096
 MAX_MEMORY_FRAMES = 16
 #: Most validation flights per agent (StudySpec.validation_headings).
 MAX_VALIDATION_HEADINGS = 64
-#: The training airs a study may use (StudySpec.air).
-AIRS: tuple[str, ...] = ("paper", "varied", "real")
 #: Which snapshot of each agent a study keeps (StudySpec.snapshot).
 SNAPSHOTS: tuple[str, ...] = ("best", "last")
-#: S5's air conditions (sweeps.stages.robust.CONDITIONS, in this order); named
-#: here so the command line lists them without importing the simulator.
-AIR_CONDITIONS: tuple[str, ...] = (
-    "paper", "gedeon", "allen-100m", "allen-300m", "two-thermals", "four-thermals",
-    "lean-power", "shear-log", "turbulence-light", "turbulence-moderate",
-    "noise-low", "noise-high")
-#: Conditions S5 no longer flies with 'all' (they tested nothing: a bubble in a
-#: uniform wind); still flown by name, so that older folders redraw and resume.
-RETIRED_AIR_CONDITIONS: tuple[str, ...] = ("wind-2", "wind-4")
 #: The five candidate fixed values of a held cue (paper section 3.1).
 FIXED_CHOICES: tuple[str, ...] = ("max", "min", "median", "mean", "zero")
 ALL_CUES: tuple[str, ...] = CUE_NAMES
@@ -242,23 +236,24 @@ class StudySpec:
         help="what the critics see in training: 'privileged' (all 12 cues and the "
              "altitude; the actor still sees only its own cues) or 'symmetric' "
              "(the actor's cues, as in the paper)")
-    #: The training air (AIRS): "paper" (the Gaussian of eq. 5), "varied" (drawn
-    #: per episode, glider_jax.varied_air: domain randomisation, beyond the
-    #: paper) or "real" (glider_jax.real_air: a mixture that keeps the paper's
-    #: air, with a difficulty ramp and the air in the critic's view;
-    #: sweeps.recipe.real_air_env). Validation and evaluation flights fly
+    #: The training air (AIRS, sweeps.airs): "paper" (the Gaussian of eq. 5),
+    #: "varied" (drawn per episode, glider_jax.varied_air: domain randomisation,
+    #: beyond the paper), "real" (glider_jax.real_air: a mixture that keeps the
+    #: paper's air, with a difficulty ramp and the air in the critic's view;
+    #: sweeps.recipe.real_air_env) or any of S5's conditions (its air drawn per
+    #: episode, glider_jax.condition_env). Validation and evaluation flights fly
     #: the paper's air either way.
     air: str = declare(
         "paper", added_in=2, before="paper", option="--air", commands=("train",),
         choices=AIRS,
         help="training air: 'paper' (the Gaussian, eq. 5), 'varied' (drawn anew "
-             "each episode: 1-3 Gaussian or Gedeon thermals, wind with drift, "
-             "Dryden gusts, cue noise; glider_jax.varied_air) or 'real' (a mixture "
-             "keeping 40 %% the paper's air: Allen, Gaussian and Gedeon thermals, "
-             "wind, von Karman turbulence, cue noise, harder as training goes on; "
-             "the critic sees the drawn air; glider_jax.real_air; with the "
-             "real-air preset's snapshot unless given); validation flies the "
-             "paper's air")
+             "each episode: Gaussian or Gedeon thermals drifting in wind, von "
+             "Karman turbulence, cue noise; glider_jax.varied_air), 'real' (a "
+             "mixture keeping 40 %% the paper's air: Allen, Gaussian and Gedeon "
+             "thermals, wind, von Karman turbulence, cue noise, harder as training "
+             "goes on; the critic sees the drawn air; glider_jax.real_air; with "
+             "the real-air preset's snapshot unless given) or any of S5's "
+             "conditions (docs/study.md, S5); validation flies the paper's air")
     #: Env steps per critic update (agents.TD3Config.update_every), one for
     #: every preset: 1 (the paper updates every 2 s; at the same wall time 1 s
     #: is ahead for tau + V_w, agents/README.md, One learner), and replay

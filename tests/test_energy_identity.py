@@ -59,7 +59,7 @@ def fly_doublets(ref, dt: float):
                                                        state.euler)
     state = state.replace(pos_ned=pos, vel_body=state.vel_body + wind_body)
     rows = doublet_surfaces(trim_surfaces, ref, dt)
-    run = jax.jit(lambda s, u: glider_jax.fly(
+    run = jax.jit(lambda s, u: glider_jax.simulate_open_loop(
         s, u, dt=dt, updraft=glider_jax.GaussianUpdraft(), substeps=1))
     return run(state, jnp.asarray(rows)), rows
 

@@ -82,9 +82,11 @@ def doublet_rows(trim_surfaces: np.ndarray, dt: float) -> np.ndarray:
 
 
 def fly_glider_jax(state, rows, dt, airframe, updraft) -> np.ndarray:
-    """glider_jax.fly as a (T + 1, 4, 3) array like ``read_state``'s."""
-    traj = glider_jax.fly(state, jnp.asarray(rows), dt=dt, airframe=airframe,
-                          updraft=updraft, substeps=round(dt / RK4_STEP))
+    """glider_jax.simulate_open_loop as a (T + 1, 4, 3) array like
+    ``read_state``'s."""
+    traj = glider_jax.simulate_open_loop(
+        state, jnp.asarray(rows), dt=dt, airframe=airframe, updraft=updraft,
+        substeps=round(dt / RK4_STEP))
     fields = (traj.pos_ned, traj.vel_body, traj.euler, traj.rates)
     return np.stack([np.asarray(f, dtype=np.float64) for f in fields], axis=1)
 

@@ -75,29 +75,30 @@ def test_package_imports_follow_the_layout(package):
 
 # The rooms inside sweeps/: who may import whom. A module's room is its first
 # name under sweeps (cli, stages, storage, analysis, or a top module such as
-# study, spec, errors). Leaves first: errors imports nothing of sweeps, spec and
-# distributed only errors, recipe (a spec -> its envs and learner config) only
-# spec; storage keeps what a run writes and knows no stage;
-# stages compute and know no analysis; analysis reads results (and may fly, as
-# the animation does, through stages); the pipelines (study, full_study) compose
-# stages, storage and analysis; cli, the command line, may import everything, and
-# nothing imports it.
+# study, spec, errors). Leaves first: errors imports nothing of sweeps, airs (the
+# registry of every air) only errors, spec only airs and errors, distributed
+# only errors, recipe (a spec -> its envs and learner config) only airs and
+# spec; storage keeps what a run writes and knows no stage; stages compute and
+# know no analysis; analysis reads results (and may fly, as the animation does,
+# through stages); the pipelines (study, full_study, robust_study) compose
+# stages, storage and analysis; cli, the command line, may import everything,
+# and nothing imports it.
+_BELOW_STAGES = {"errors", "airs", "spec", "recipe", "distributed", "storage"}
 SWEEPS_ROOMS: dict[str, set[str]] = {
     "errors": set(),
-    "spec": {"errors"},
-    "recipe": {"errors", "spec"},
+    "airs": {"errors"},
+    "spec": {"errors", "airs"},
+    "recipe": {"errors", "airs", "spec"},
     "distributed": {"errors"},
-    "storage": {"errors", "spec", "recipe", "distributed", "storage"},
-    "stages": {"errors", "spec", "recipe", "distributed", "storage", "stages"},
-    "analysis": {"errors", "spec", "recipe", "distributed", "storage", "stages",
-                 "analysis"},
-    "saved": {"errors", "spec", "recipe", "distributed", "storage", "stages"},
-    "study": {"errors", "spec", "recipe", "distributed", "storage", "stages",
-              "analysis"},
-    "full_study": {"errors", "spec", "recipe", "distributed", "storage", "stages",
-                   "analysis", "study"},
-    "cli": {"errors", "spec", "recipe", "distributed", "storage", "stages",
-            "analysis", "study", "full_study", "saved", "cli"},
+    "storage": _BELOW_STAGES,
+    "stages": _BELOW_STAGES | {"stages"},
+    "analysis": _BELOW_STAGES | {"stages", "analysis"},
+    "saved": _BELOW_STAGES | {"stages"},
+    "study": _BELOW_STAGES | {"stages", "analysis"},
+    "full_study": _BELOW_STAGES | {"stages", "analysis", "study"},
+    "robust_study": _BELOW_STAGES | {"stages", "analysis", "study"},
+    "cli": _BELOW_STAGES | {"stages", "analysis", "study", "full_study",
+                            "robust_study", "saved", "cli"},
     "__init__": {"saved"},
     "__main__": {"cli"},
 }

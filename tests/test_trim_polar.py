@@ -103,7 +103,7 @@ def trim_flight(x64_module):
     """30 s of open-loop flight from the 10 m/s trim, surfaces held."""
     state, surfaces = trim(10.0)
     rows = jnp.broadcast_to(surfaces, (30, 3))
-    return glider_jax.fly(state, rows, dt=1.0), state
+    return glider_jax.simulate_open_loop(state, rows, dt=1.0), state
 
 
 def test_trim_is_a_steady_state_of_the_dynamics(trim_flight):

@@ -96,7 +96,8 @@ FLY_DT, FLY_ROWS = 0.05, 160  # s per row, rows: 8 s
 def fly_held(state, surfaces, field):
     """FLY_ROWS rows of ``surfaces`` held, FLY_DT s each (5 RK4 steps), in field."""
     rows = jnp.broadcast_to(surfaces, (FLY_ROWS, 3))
-    return glider_jax.fly(state, rows, dt=FLY_DT, substeps=5, updraft=field)
+    return glider_jax.simulate_open_loop(state, rows, dt=FLY_DT, substeps=5,
+                                         updraft=field)
 
 
 @pytest.fixture(scope="module")

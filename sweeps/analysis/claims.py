@@ -18,24 +18,12 @@ from statistics import NormalDist
 import numpy as np
 
 from sweeps.analysis import paper_numbers as paper
-from sweeps.analysis.intervals import RESAMPLES, bootstrap_means, group_seed
+from sweeps.analysis.intervals import RESAMPLES, independent_draws
 
 #: A claim's probability at or above which it holds (at or below 1 - this: fails).
 HOLDS_AT = 0.95
 #: The draws of every group: name -> (resamples,) means.
 Draws = dict[str, np.ndarray]
-
-
-def independent_draws(groups: dict[str, np.ndarray], seed: int,
-                      resamples: int = RESAMPLES) -> Draws:
-    """Each group's bootstrap means, its agents resampled on their own (the
-    draws rank_probabilities and the S4 intervals use)."""
-    out = {}
-    for name, values in groups.items():
-        v = np.asarray(values, float)
-        out[name] = bootstrap_means(v[np.isfinite(v)], group_seed(seed, name),
-                                    resamples)
-    return out
 
 
 def paired_draws(table: dict[str, list[float]], seed: int,

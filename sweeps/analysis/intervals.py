@@ -105,15 +105,27 @@ def ranked_intervals(groups: dict[str, np.ndarray], seed: int,
     return rows
 
 
+def independent_draws(groups: dict[str, np.ndarray], seed: int,
+                      resamples: int = RESAMPLES) -> dict[str, np.ndarray]:
+    """Each group's bootstrap means (resamples,), its finite values resampled
+    on their own from group_seed(seed, name): the draws of S4's probabilities
+    here and of the paper's claims (sweeps.analysis.claims)."""
+    out = {}
+    for name, values in groups.items():
+        v = np.asarray(values, float)
+        out[name] = bootstrap_means(v[np.isfinite(v)], group_seed(seed, name),
+                                    resamples)
+    return out
+
+
 def rank_probabilities(groups: dict[str, np.ndarray], seed: int,
                        resamples: int = RESAMPLES) -> dict[str, np.ndarray]:
     """P(group ranks k-th by mean), k = 0 the best, (n_groups,) per group, by
     resampling every group's agents independently ``resamples`` times."""
     names = list(groups)
-    draws = np.stack([bootstrap_means(np.asarray(groups[g], float)[
-        np.isfinite(np.asarray(groups[g], float))], group_seed(seed, g), resamples)
-        for g in names])
-    order = np.argsort(-draws, axis=0, kind="stable")  # (rank, resample) -> group
+    draws = independent_draws(groups, seed, resamples)
+    order = np.argsort(-np.stack([draws[g] for g in names]), axis=0,
+                       kind="stable")  # (rank, resample) -> group
     counts = np.stack([np.bincount(order[k], minlength=len(names))
                        for k in range(len(names))], axis=1)
     return {g: counts[i] / resamples for i, g in enumerate(names)}

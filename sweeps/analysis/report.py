@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sweeps import airs
 from sweeps.analysis import aggregate
 from sweeps.analysis import paper_numbers as paper
 from sweeps.analysis.provenance import provenance_lines
@@ -267,7 +268,10 @@ def _air(spec: StudySpec) -> str:
             "Gaussian or Gedeon thermals with wind, von Karman turbulence and cue "
             "noise, harder as training goes on; the critics also see the drawn air; "
             "docs/study.md, Training in real air)" if spec.air == "real" else
-            "varied air (glider_jax.varied_air, drawn anew each episode)")
+            "varied air (glider_jax.varied_air, drawn anew each episode)"
+            if spec.air == "varied" else
+            f"S5's air {spec.air!r} ({airs.air(spec.air).what}; random air drawn "
+            "anew each episode)")
     return (f"Trained in {what}, the critics updated every {spec.update_every} s; "
             "validation and evaluation fly the paper's air. ")
 

@@ -8,6 +8,8 @@ import jax
 import numpy as np
 
 from glider_jax import CUE_NAMES, GaussianUpdraft
+from sweeps import airs
+from sweeps.airs import Air
 from sweeps.distributed import is_main
 from sweeps.errors import UsageError
 from sweeps.recipe import flight_env, learner_config
@@ -60,18 +62,16 @@ def parse_updraft(text: str | None) -> GaussianUpdraft:
         raise UsageError(str(err)) from err
 
 
-def parse_air(text: str | None, updraft: str | None) -> robust.Condition | None:
-    """An S5 condition's name -> the Condition (None: fly --updraft)."""
+def parse_air(text: str | None, updraft: str | None) -> Air | None:
+    """An air's name (sweeps.airs: S5's conditions and the training airs) ->
+    its entry (None: fly --updraft)."""
     if text is None:
         return None
-    by_name = {c.name: c for c in robust.CONDITIONS}
-    if text not in by_name:
-        raise UsageError(f"--air {text!r} is unknown; allowed: "
-                         f"{', '.join(by_name)}")
+    entry = airs.air(text, field="--air")
     if updraft is not None:
         raise UsageError(f"--air {text} and --updraft {updraft!r} both name the air;"
                          " allowed: one of them")
-    return by_name[text]
+    return entry
 
 
 def parse_cues(text: str) -> tuple[str, ...] | None:

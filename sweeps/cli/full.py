@@ -3,15 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
-import time
-from pathlib import Path
 
-from sweeps.distributed import is_main
+from sweeps.cli import folder
 from sweeps.errors import UsageError
 from sweeps.spec import FULL_PRESETS, StudySpec, preset
-from sweeps.stages.fly import refuse_nonfinite
-from sweeps.storage.results import read_csv
 from sweeps.storage.rundir import MANIFEST, RunDir
 from sweeps.storage.schema import RESULTS_CSV
 
@@ -46,18 +41,7 @@ def cmd_full(args: argparse.Namespace) -> None:
     from sweeps.full_study import run_full
 
     spec = full_spec(args)
-    if args.resume is not None:
-        run = RunDir.open(args.resume, COMMAND, spec.to_dict(),
-                          allow_dirty=args.allow_dirty)
-    else:
-        out = args.out or Path("runs") / (
-            f"{spec.preset}-{time.strftime('%Y%m%d-%H%M%S')}")
-        run = RunDir.create(out, COMMAND, spec.to_dict(),
-                            allow_dirty=args.allow_dirty)
-    if is_main():
-        print(f"run folder: {run.path}", file=sys.stderr)
+    run = folder.open_run(args, COMMAND, spec.to_dict(), spec.preset)
+    folder.announce(run)
     run_full(run, spec)
-    if is_main():
-        print(f"done: {run.path / 'report.md'}", file=sys.stderr)
-        refuse_nonfinite(read_csv(run.path / RESULTS_CSV), args.allow_nonfinite,
-                         str(run.path))
+    folder.finish(run, RESULTS_CSV, args.allow_nonfinite)

@@ -190,11 +190,12 @@ def evaluate_options(parser: argparse.ArgumentParser) -> None:
                              "y_c=..,spread=..': w0 in m/s (up), x_c and y_c in m "
                              "(north, east), spread in m^2; fields left out keep "
                              f"the paper's values (default: {updraft})")
-    parser.add_argument("--air", default=None, metavar="CONDITION",
-                        help="fly in one of S5's air conditions instead of "
-                             f"--updraft: {', '.join(spec.AIR_CONDITIONS)} "
-                             "(docs/study.md, S5; random air is drawn per start as"
-                             " S5 draws it; default: none, fly --updraft)")
+    parser.add_argument("--air", default=None, metavar="AIR",
+                        help="fly in one of the study's airs (S5's conditions "
+                             "and the training airs) instead of --updraft: "
+                             f"{', '.join(spec.AIRS)} (docs/study.md, S5; random "
+                             "air is drawn per start as S5 draws it; default: "
+                             "none, fly --updraft)")
     parser.add_argument("--cues", default="own",
                         help="'own' (each agent's training cues) or names joined by"
                              " '+' (the others show 0), e.g. 'tau+V_w'")
@@ -222,8 +223,9 @@ def robust_options(parser: argparse.ArgumentParser) -> None:
                         help="a run folder with saved agents (or its agents/) "
                              "(required for a new folder)")
     parser.add_argument("--conditions", default="all", metavar="NAMES",
-                        help="'all' or names joined by ',' from "
-                             + ", ".join(spec.AIR_CONDITIONS)
+                        help="'all' (" + ", ".join(spec.AIR_CONDITIONS)
+                             + ") or names joined by ',' from "
+                             + ", ".join(spec.AIRS)
                              + " (the paper's air is always flown, first)")
     parser.add_argument("--iterations", type=count, default=None, metavar="N",
                         help="B2's coarse Adam steps (default: pilots.optimum's)")

@@ -3,23 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
-import time
-from pathlib import Path
 
-from sweeps.cli import options
-from sweeps.distributed import is_main
+from sweeps.cli import folder, options
 from sweeps.errors import UsageError
 from sweeps.spec import StudySpec, preset
-from sweeps.stages.fly import refuse_nonfinite
-from sweeps.storage.results import read_csv
 from sweeps.storage.rundir import MANIFEST, RunDir
 from sweeps.storage.schema import RESULTS_CSV
 from sweeps.study import run_paper
-
-
-def _default_out(preset: str) -> Path:
-    return Path("runs") / f"paper-{preset}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
 def _spec(args: argparse.Namespace) -> StudySpec:
@@ -44,16 +34,7 @@ def cmd_paper(args: argparse.Namespace) -> None:
     """Run the study into a new folder (--out) or continue one (--resume)."""
     spec = _spec(args)
     command = "paper"
-    if args.resume is not None:
-        run = RunDir.open(args.resume, command, spec.to_dict(),
-                          allow_dirty=args.allow_dirty)
-    else:
-        run = RunDir.create(args.out or _default_out(spec.preset), command,
-                            spec.to_dict(), allow_dirty=args.allow_dirty)
-    if is_main():
-        print(f"run folder: {run.path}", file=sys.stderr)
+    run = folder.open_run(args, command, spec.to_dict(), f"paper-{spec.preset}")
+    folder.announce(run)
     run_paper(run, spec)
-    if is_main():
-        print(f"done: {run.path / 'report.md'}", file=sys.stderr)
-        refuse_nonfinite(read_csv(run.path / RESULTS_CSV), args.allow_nonfinite,
-                         str(run.path))
+    folder.finish(run, RESULTS_CSV, args.allow_nonfinite)

@@ -5,12 +5,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-import time
-from pathlib import Path
 
 import agents
 from glider_jax import CUE_NAMES
-from sweeps.cli import options
+from sweeps.cli import folder, options
 from sweeps.distributed import is_main
 from sweeps.errors import UsageError
 from sweeps.recipe import learner_config, learner_preset
@@ -98,21 +96,13 @@ def _resumed_spec(args: argparse.Namespace) -> StudySpec:
 
 def cmd_train(args: argparse.Namespace) -> None:
     """Train one cue set's agents into a new folder (--out) or continue one."""
-    if args.resume is not None:
-        spec = _resumed_spec(args)
-        run = RunDir.open(args.resume, COMMAND, spec.to_dict(),
-                          allow_dirty=args.allow_dirty)
-    else:
-        if args.cues is None:
-            raise UsageError("--cues is required for a new run; allowed: 'all' or "
-                             f"names joined by ',' from {', '.join(CUE_NAMES)}")
-        spec = train_spec(args)
-        out = args.out or Path("runs") / (
-            f"train-{cue_label(spec.s4_combos[0])}-{time.strftime('%Y%m%d-%H%M%S')}")
-        run = RunDir.create(out, COMMAND, spec.to_dict(),
-                            allow_dirty=args.allow_dirty)
-    if is_main():
-        print(f"run folder: {run.path}", file=sys.stderr)
+    if args.resume is None and args.cues is None:
+        raise UsageError("--cues is required for a new run; allowed: 'all' or "
+                         f"names joined by ',' from {', '.join(CUE_NAMES)}")
+    spec = _resumed_spec(args) if args.resume is not None else train_spec(args)
+    run = folder.open_run(args, COMMAND, spec.to_dict(),
+                          f"train-{cue_label(spec.s4_combos[0])}")
+    folder.announce(run)
     kept = run_train(run, spec)
     if is_main():
         for agent, (chunk, r) in enumerate(zip(kept["kept_chunk"],
