@@ -20,7 +20,7 @@ from flax import struct
 from agents import acting
 from agents.contract import Env
 from agents.keys import raw_key
-from agents.networks import Actor
+from agents.networks import actor_module
 from agents.spaces import Scaling
 from agents.td3.update import TrainState
 
@@ -40,18 +40,11 @@ def policy_of(state: TrainState | Policy) -> Policy:
     return Policy(actor=state.actor, scaling=state.scaling)
 
 
-def _actor_module(actor_params: Any) -> Actor:
-    """The Actor whose widths match these params (read from the kernel shapes)."""
-    mlp = actor_params["params"]["MLP_0"]
-    widths = [mlp[f"Dense_{i}"]["kernel"].shape[-1] for i in range(len(mlp))]
-    return Actor(tuple(widths[:-1]), widths[-1])
-
-
 def act(policy: Policy, obs: jax.Array) -> jax.Array:
     """Deterministic env action for one unbatched policy: obs (..., obs_dim)."""
     chex.assert_axis_dimension(obs, -1, policy.scaling.obs_offset.shape[-1],
                                custom_message="act: obs (..., the policy's obs_dim)")
-    module = _actor_module(policy.actor)
+    module = actor_module(policy.actor, policy.scaling.obs_offset.shape[-1])
     return policy.scaling.action(module.apply(policy.actor, policy.scaling.obs(obs)))
 
 

@@ -1,4 +1,5 @@
-"""Actor and fused twin critic MLPs (Flax linen).
+"""Actors (an MLP, or a GRU over the policy's window) and the fused twin critic
+MLP (Flax linen).
 
 Inputs are normalised observations (obs_dim,) and actions in [-1, 1]^action_dim.
 The twin critic is one module with stacked parameters (leading axis 2, via
@@ -55,6 +56,57 @@ class Actor(nn.Module):
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
         return jnp.tanh(MLP(self.hidden, self.action_dim, self.matmul_dtype)(obs))
+
+
+class RecurrentActor(nn.Module):
+    """A GRU over the policy's window, then an MLP head: window (..., (frames +
+    1) * frame_dim + last_action_dim), newest frame first as the trainer keeps
+    it (agents/td3/replay.py, window_step), -> action (..., act_dim) in [-1, 1].
+
+    The GRU (Cho et al. 2014; flax's GRUCell, ``gru_width`` units) reads the
+    frames oldest first from a zero state, so its state is rebuilt from the
+    window at every step (the window is its burn-in, as in R2D2's stored
+    sequences) and resets where the window does, at an episode's start (the
+    first frame repeated). The last action, if the window holds one, joins the
+    GRU's final state at the head's input.
+    """
+
+    hidden: Sequence[int]
+    action_dim: int
+    frames: int
+    last_action_dim: int = 0
+    gru_width: int = 64
+    matmul_dtype: str = "float32"
+
+    @nn.compact
+    def __call__(self, window: jax.Array) -> jax.Array:
+        n = self.frames + 1
+        frame_dim, rest = divmod(window.shape[-1] - self.last_action_dim, n)
+        if rest or frame_dim < 1:
+            raise ValueError(f"RecurrentActor: a window of {window.shape[-1]} "
+                             f"numbers is not {n} frames + {self.last_action_dim}")
+        seq = window[..., : n * frame_dim].reshape(window.shape[:-1] + (n, frame_dim))
+        cell = nn.GRUCell(features=self.gru_width)
+        state = jnp.zeros(window.shape[:-1] + (self.gru_width,), jnp.float32)
+        for t in reversed(range(n)):  # oldest frame first
+            state, _ = cell(state, seq[..., t, :].astype(jnp.float32))
+        head = jnp.concatenate([state, window[..., n * frame_dim:]], axis=-1)
+        return jnp.tanh(MLP(self.hidden, self.action_dim, self.matmul_dtype)(head))
+
+
+def actor_module(actor_params: dict, window_dim: int) -> nn.Module:
+    """The Actor or RecurrentActor whose shapes match ``actor_params`` (read from
+    the kernels) for a window of ``window_dim`` numbers (float32 matmuls)."""
+    params = actor_params["params"]
+    mlp = params["MLP_0"]
+    widths = [mlp[f"Dense_{i}"]["kernel"].shape[-1] for i in range(len(mlp))]
+    if "GRUCell_0" not in params:
+        return Actor(tuple(widths[:-1]), widths[-1])
+    frame_dim, gru_width = params["GRUCell_0"]["ir"]["kernel"].shape
+    last_action_dim = mlp["Dense_0"]["kernel"].shape[0] - gru_width
+    frames = (window_dim - last_action_dim) // frame_dim - 1
+    return RecurrentActor(tuple(widths[:-1]), widths[-1], frames, last_action_dim,
+                          gru_width)
 
 
 class Critic(nn.Module):

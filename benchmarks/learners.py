@@ -2,7 +2,8 @@
 
 Usage (from the repo root):
     python benchmarks/learners.py [--cue-sets all tau+V_w] [--learners td3 shac]
-        [--seeds 8] [--td3-steps 35000] [--shac-steps 65536] [--devices 2]
+        [--seeds 8] [--td3-steps 35000] [--shac-steps 65536] [--actors mlp gru]
+        [--devices 2]
         [--json out.json]
 
 Each (cue set, learner) trains --seeds agents exactly as ``glider-sweep train
@@ -42,20 +43,24 @@ def _args() -> argparse.Namespace:
     p.add_argument("--update-every", type=int, nargs="+", default=[None],
                    help="TD3's env steps per update, one run each (default: the "
                         "paper preset's)")
+    p.add_argument("--actors", nargs="+", default=[None], choices=[None, "mlp", "gru"],
+                   help="TD3's actor, one run each: 'mlp' (frame stacking) or 'gru' "
+                        "(a GRU over the frames; default: the paper preset's)")
     p.add_argument("--devices", type=int, default=2)
     p.add_argument("--json", help="also write every measurement to this file")
     return p.parse_args()
 
 
 def study_spec(cues: str, learner: str, seeds: int, steps: int,
-               update_every: int | None = None):
+               update_every: int | None = None, actor: str | None = None):
     """The spec glider-sweep train builds for these options."""
     from sweeps.cli.train import train_spec
 
     return train_spec(argparse.Namespace(
         cues=cues.replace("+", ","), seeds=seeds, steps=steps, train_start=None,
         critic=None, air=None, update_every=update_every, memory_frames=None,
-        train_heading_spread_deg=None, learner=learner, snapshot=None))
+        train_heading_spread_deg=None, learner=learner, snapshot=None,
+        actor=actor))
 
 
 def _compiled(spec, mesh):
@@ -132,7 +137,8 @@ def _gradient_stats(metrics) -> dict:
             "nonfinite_windows": float(np.sum(m["nonfinite_windows"]))}
 
 
-def run(cues: str, learner: str, args, mesh, update_every=None) -> dict:
+def run(cues: str, learner: str, args, mesh, update_every=None, actor=None
+        ) -> dict:
     """Train one (cue set, learner) batch in chunks, flying it after each."""
     import jax
     import numpy as np
@@ -141,7 +147,7 @@ def run(cues: str, learner: str, args, mesh, update_every=None) -> dict:
     from glider_jax.sharding import shard_batch
 
     steps = args.shac_steps if learner == "shac" else args.td3_steps
-    spec = study_spec(cues, learner, args.seeds, steps, update_every)
+    spec = study_spec(cues, learner, args.seeds, steps, update_every, actor)
     cfg, params, keys, init, chunk, n = _compiled(spec, mesh)
     params = shard_batch(params, mesh)
     t0 = time.perf_counter()
@@ -163,9 +169,11 @@ def run(cues: str, learner: str, args, mesh, update_every=None) -> dict:
 
 
 def _label(learner: str, cfg) -> str:
-    """The learner's name, with TD3's update interval (td3/u2)."""
+    """The learner's name, with TD3's update interval and actor (td3/u2/gru)."""
     every = getattr(cfg, "update_every", None)
-    return f"{learner}/u{every}" if every is not None else learner
+    if every is None:
+        return learner
+    return f"{learner}/u{every}" + ("/gru" if cfg.actor == "gru" else "")
 
 
 def time_to_bar(result: dict, bar: float) -> tuple[float, int] | None:
@@ -179,7 +187,7 @@ def time_to_bar(result: dict, bar: float) -> tuple[float, int] | None:
 
 
 def print_table(results: list[dict]) -> None:
-    """The markdown tables of agents/README.md (SHAC against TD3)."""
+    """The markdown tables of docs/learners.md (SHAC against TD3)."""
     import numpy as np
 
     print("\n| cues | learner | env steps per agent | train s | median / best / "
@@ -216,7 +224,8 @@ def main() -> None:
     for cues in args.cue_sets:
         for learner in args.learners:
             for every in (args.update_every if learner == "td3" else [None]):
-                results.append(run(cues, learner, args, mesh, every))
+                for actor in (args.actors if learner == "td3" else [None]):
+                    results.append(run(cues, learner, args, mesh, every, actor))
             if args.json:
                 with open(args.json, "w") as f:
                     json.dump({"args": vars(args), "results": results}, f, indent=1)

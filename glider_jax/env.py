@@ -157,7 +157,7 @@ CRITIC_EXTRAS: dict[str, tuple[int, Any, Any]] = {
                             jnp.stack(integral_limits(p.airframe)))),
 }
 #: The extras SoaringEnv gives the critic by default. Measured on tau + V_w agents
-#: (agents/README.md, "Reduced cues: the privileged critic"): no extra gave a
+#: (docs/learners.md, "The privileged critic"): no extra gave a
 #: significant gain over the 12 cues alone; altitude, the one state the cues do
 #: not show at all and on which the break at 20 m depends, left no seed below
 #: 5,000 J/kg at 40k steps (16 of 16, against 14 of 16 without it).

@@ -9,9 +9,10 @@ draws of the training air (per kind, with why flights end).
 The distribution's fields are flags (``--p-gedeon``, ``--w0 LOW,HIGH``, ``--radius``,
 ``--p-paper-turb``, ...): ``--p-paper 0 --p-allen 0 --p-gedeon 0 --max-thermals 1
 --offset 0 --w0 8,8 --radius 50,50 --max-wind 0 --p-turb 1 --max-noise 0`` trains in
-the paper's thermal with turbulence only (agents/README.md: the specialist).
+the paper's thermal with turbulence only (docs/learners.md, Real air: the
+turbulence specialist).
 ``--crash-cost`` trains with CrashCostRealAir: a terminated step also costs the
-energy the glider had left (agents/README.md, Real air: what each technique bought).
+energy the glider had left (docs/learners.md, Real air: what each technique bought).
 
 Writes OUT/result.json: per chunk and seed the training metrics, the validation R
 in the paper's air (16 headings, the study's rule), the in-distribution R per kind

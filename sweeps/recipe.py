@@ -30,8 +30,9 @@ from sweeps.spec import (
 )
 
 #: Rewards (J/kg per 1 s step, up to ~100) are stored times 0.01, and the TD3
-#: settings beyond agents.TD3Config's defaults; the measurements behind both are in
-#: agents/README.md, "Study settings: measurements".
+#: settings beyond agents.TD3Config's defaults (agents/README.md, Study settings):
+#: the scale measured in docs/learners.md, Reward scale; the others in
+#: docs/learners.md, Random start heading.
 REWARD_SCALE = 0.01
 STUDY_TD3 = {"learning_rate": 1e-3, "policy_noise": 0.1, "noise_clip": 0.25}
 
@@ -43,17 +44,18 @@ def td3_config(spec: StudySpec) -> agents.TD3Config:
                             log_interval=spec.log_interval, critic=spec.critic,
                             update_every=spec.update_every,
                             buffer_size=spec.buffer_size,
-                            history_frames=spec.memory_frames, **STUDY_TD3)
+                            history_frames=spec.memory_frames, actor=spec.actor,
+                            **STUDY_TD3)
 
 
 #: The study's SHAC settings beyond agents.SHACConfig's defaults (Xu et al.
-#: 2022's), measured in agents/README.md ("SHAC: tuning"): 16 envs per agent,
+#: 2022's), measured in docs/learners.md, SHAC (tuning): 16 envs per agent,
 #: 100 forward steps (one episode) to stagger them, break margins softened by
 #: 0.3 of glider_jax.smooth_breaks' scales (1.0 held every run near 5,700
 #: J/kg), step sizes falling linearly to a tenth, action noise 0.1; the
 #: simulator's RK4 steps checkpointed (train_params' EnvParams.remat) instead of
 #: each agent step: 1.29x the forward and backward rate of one 64 x 32 window
-#: (benchmarks/shac_remat.py, agents/README.md, SHAC).
+#: (benchmarks/shac_remat.py; docs/learners.md, SHAC against TD3).
 STUDY_SHAC = {"num_envs": 16, "stagger_steps": 100, "survival_scale": 0.3,
               "lr_final_fraction": 0.1, "action_noise": 0.1, "remat": False}
 

@@ -62,7 +62,7 @@ LEARNERS: tuple[str, ...] = ("td3", "shac")
 #: SHAC's step budget per agent (every env of it), chunk and metrics interval for
 #: glider-sweep train (sweeps.recipe.learner_preset): whole windows of num_envs x
 #: horizon = 16 x 32 = 512 env steps (sweeps.recipe.shac_config), a metrics row
-#: per 8 windows; the budget is 128 windows (agents/README.md, SHAC against TD3).
+#: per 8 windows; the budget is 128 windows (docs/learners.md, SHAC against TD3).
 SHAC_STEPS = 65_536
 SHAC_CHUNK_STEPS = 8_192
 SHAC_LOG_INTERVAL = 4_096
@@ -70,6 +70,8 @@ SHAC_LOG_INTERVAL = 4_096
 MAX_MEMORY_FRAMES = 16
 #: Most validation flights per agent (StudySpec.validation_headings).
 MAX_VALIDATION_HEADINGS = 64
+#: TD3's actors (StudySpec.actor; a copy of agents.td3.validate.ACTORS).
+ACTORS: tuple[str, ...] = ("mlp", "gru")
 #: Which snapshot of each agent a study keeps (StudySpec.snapshot).
 SNAPSHOTS: tuple[str, ...] = ("best", "last")
 #: The five candidate fixed values of a held cue (paper section 3.1).
@@ -256,7 +258,7 @@ class StudySpec:
              "conditions (docs/study.md, S5); validation flies the paper's air")
     #: Env steps per critic update (agents.TD3Config.update_every), one for
     #: every preset: 1 (the paper updates every 2 s; at the same wall time 1 s
-    #: is ahead for tau + V_w, agents/README.md, One learner), and replay
+    #: is ahead for tau + V_w, docs/learners.md, One learner), and replay
     #: transitions kept per agent (the replay holds min(buffer_size, total_steps)).
     update_every: int = declare(
         1, added_in=2, before=1, option="--update-every", commands=("train",),
@@ -271,7 +273,7 @@ class StudySpec:
     #: (glider_jax.memory.CueMemory, frame stacking of its own cues; beyond the
     #: paper, whose actor sees the present only: 0). With tau alone a memoryless
     #: actor cannot tell the near side of the core from the far one
-    #: (agents/README.md, Memory); with two past frames it also sees V_w's trend.
+    #: (docs/learners.md, Memory); with two past frames it also sees V_w's trend.
     memory_frames: int = declare(
         2, added_in=2, before=0, option="--memory-frames",
         commands=("paper", "train"), kind="frames", metavar="N",
@@ -303,13 +305,23 @@ class StudySpec:
         commands=("paper", "train"), choices=SNAPSHOTS,
         help="the snapshot each agent keeps: 'best' (highest validation R in the "
              "paper's air) or 'last' (the final chunk's)")
+    #: TD3's actor (ACTORS, agents.TD3Config.actor): "mlp", an MLP of its
+    #: window (frame stacking, the study's), or "gru", a GRU over the window's
+    #: frames, oldest first, then the MLP (agents.networks.RecurrentActor).
+    actor: str = declare(
+        "mlp", added_in=5, before="mlp", option="--actor", choices=ACTORS,
+        commands=("paper", "train"), help="TD3's actor: 'mlp' (frame stacking) or "
+        "'gru' (a GRU over the --memory-frames frames, oldest first, then the MLP)")
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
         if not 0.0 <= spread <= 180.0:
             raise ValueError(f"train_heading_spread_deg = {spread!r} is out of range;"
                              " allowed: 0 to 180 (degrees)")
-        for name, allowed in (("air", AIRS), ("critic", CRITICS),
+        if self.actor == "gru" and self.learner != "td3":
+            raise ValueError(f"actor = 'gru' with learner = {self.learner!r}; "
+                             "allowed: the gru actor with learner 'td3'")
+        for name, allowed in (("air", AIRS), ("critic", CRITICS), ("actor", ACTORS),
                               ("learner", LEARNERS), ("group", GROUPS),
                               ("snapshot", SNAPSHOTS)):
             if getattr(self, name) not in allowed:

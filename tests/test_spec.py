@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 import glider_jax
+from agents.td3.validate import ACTORS
 from glider_jax import memory
 from sweeps import spec
 
@@ -17,6 +18,10 @@ def test_cue_names_are_the_simulators():
 
 def test_max_memory_frames_is_cue_memorys_limit():
     assert spec.MAX_MEMORY_FRAMES == memory.MAX_FRAMES
+
+
+def test_actors_are_td3s():
+    assert spec.ACTORS == ACTORS
 
 
 def test_paper_updraft_is_gaussian_updrafts_defaults():

@@ -46,7 +46,10 @@ class TD3Config:
     rate falls linearly over the updates from learning_rate to this fraction of
     it, optax.linear_schedule), update_every (environment steps per critic
     update: 1 updates after every 1 s step; 2 is the paper's "update interval
-    ... is 2 s", section 2.3.4, and halves the update cost per env step).
+    ... is 2 s", section 2.3.4, and halves the update cost per env step),
+    actor ("mlp": an MLP of the window, frame stacking; "gru": a GRU of
+    actor_gru_width units over the window's frames, oldest first, then the
+    MLP; agents.networks.RecurrentActor).
     """
 
     learning_rate: float = 3e-4
@@ -74,6 +77,8 @@ class TD3Config:
     history_frames: int = _static(0)
     history_last_action: bool = _static(False)
     final_capacity: int | None = _static(None)
+    actor: str = _static("mlp")
+    actor_gru_width: int = _static(64)
 
     @property
     def warmup_steps(self) -> int:

@@ -11,7 +11,7 @@ from flax import struct
 
 from agents.contract import Env
 from agents.keys import raw_key
-from agents.networks import Actor, Critic, TwinCritic, first_head
+from agents.networks import Actor, Critic, RecurrentActor, TwinCritic, first_head
 from agents.spaces import Scaling, window_scaling
 from agents.td3.config import TD3Config
 from agents.td3.replay import Replay, Transition, policy_window, replay_init
@@ -56,7 +56,13 @@ class Nets:
 
     def __init__(self, config: TD3Config, action_dim: int):
         dt = config.matmul_dtype
-        self.actor = Actor(config.actor_hidden, action_dim, dt)
+        if config.actor == "gru":
+            self.actor = RecurrentActor(
+                config.actor_hidden, action_dim, config.history_frames,
+                action_dim if config.history_last_action else 0,
+                config.actor_gru_width, dt)
+        else:
+            self.actor = Actor(config.actor_hidden, action_dim, dt)
         self.critic = TwinCritic(config.critic_hidden, dt)
         self.q1 = Critic(config.critic_hidden, dt)
         critic_updates = max(config.total_steps - config.warmup_steps, 1)

@@ -39,6 +39,10 @@ def _check_numeric(c: TD3Config) -> None:
     check_ranges(c, RANGES)
 
 
+#: TD3Config.actor's choices: frame stacking (an MLP of the window) or a GRU.
+ACTORS = ("mlp", "gru")
+
+
 def _check_static(c: TD3Config) -> None:
     """Sizes, intervals, warm-up, history, matmul type, critic and widths."""
     check_static(c, ints={"total_steps": 1, "batch_size": 1, "buffer_size": 1,
@@ -61,6 +65,9 @@ def _check_static(c: TD3Config) -> None:
     _check_history(c)
     if c.matmul_dtype not in ("float32", "bfloat16"):
         fail(c, "matmul_dtype", c.matmul_dtype, "'float32' or 'bfloat16'")
+    if c.actor not in ACTORS:
+        fail(c, "actor", c.actor, " or ".join(repr(a) for a in ACTORS))
+    check_int(c, "actor_gru_width", 1)
 
 
 def _check_history(c: TD3Config) -> None:

@@ -296,6 +296,9 @@ def _protocol(saved: dict) -> str:
               else f"Each actor sees its own cues now and at the {frames} agent "
               "step(s) before (frame stacking, glider_jax.memory.CueMemory; beyond the "
               "paper, whose actor sees the present only: `--memory-frames 0`)")
+    if spec.actor == "gru":
+        memory += (", read by a GRU over the frames, oldest first, before its MLP "
+                   "(agents.networks.RecurrentActor, `--actor gru`)")
     margin = (f"{EVAL_MARGIN_DEG:g} deg or more from any heading that would make "
               "it an evaluation flight")
     along = (f" along the pair +-{EVAL_MARGIN_DEG:g} deg about +x ({margin})"

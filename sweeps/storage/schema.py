@@ -51,8 +51,9 @@ from sweeps.storage.results import to_json, write_npz
 #: 1: the first runs (no number written); 2: whole specs and configs, typed
 #: records; 3: StudySpec.snapshot; 4: TD3Config.history_frames (the policy's
 #: window, kept by the learner; older runs kept the same window in CueMemory
-#: around the env, StudySpec.memory_frames frames without the last action).
-SCHEMA_VERSION = 4
+#: around the env, StudySpec.memory_frames frames without the last action); 5:
+#: StudySpec.actor and TD3Config.actor, actor_gru_width (older runs: the MLP).
+SCHEMA_VERSION = 5
 
 MANIFEST = "manifest.json"
 AGENTS = "agents"
@@ -132,6 +133,8 @@ def migrate_config(config: dict, version: int, spec: dict) -> dict:
     if version < 4:
         added = {**added, "history_frames": spec["memory_frames"],
                  "history_last_action": False, "final_capacity": None}
+    if version < 5:
+        added = {**added, "actor": "mlp", "actor_gru_width": 64}
     return {**{k: v for k, v in added.items() if k not in config}, **config}
 
 
