@@ -184,7 +184,9 @@ def test_the_reference_is_at_least_every_source():
     assert robust.fair_optimum(random_R, warm_R, flown_R).tolist() == [5, 6, 7]
 
 
-@pytest.mark.parametrize("name", ["paper", "turbulence-light"])
+# turbulence: 196 s of the default suite under load, so behind the slow marker
+@pytest.mark.parametrize("name", ["paper", pytest.param("turbulence-light",
+                                                        marks=pytest.mark.slow)])
 def test_a_flown_flight_replayed_open_loop_scores_its_R_and_warms_B2(name):
     """B3's flights from two starts, their actions replayed open loop by B2's
     exact scorer, give the flights' own R (the air is frozen per start), and B2
