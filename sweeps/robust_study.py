@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sweeps import airs
 from sweeps.analysis import robust as analysis
 from sweeps.distributed import is_main, sync
 from sweeps.errors import UsageError
@@ -39,11 +40,10 @@ def run_robust(run: RunDir, spec: dict) -> None:
     policy, table, run_spec = load_policies(agents_folder(Path(spec["run"])),
                                             learner_config)
     env = flight_env(run_spec)
-    by_name = {c.name: c for c in robust.CONDITIONS}
     for name in spec["conditions"]:
         if not run.done(f"{STAGE}:{name}"):
             t0 = time.perf_counter()
-            _condition(run, by_name[name], policy, env, table, spec)
+            _condition(run, airs.air(name), policy, env, table, spec)
             run.finish(f"{STAGE}:{name}", time.perf_counter() - t0)
             sync(f"robust {name}")
     if is_main():

@@ -264,14 +264,13 @@ def _air(spec: StudySpec) -> str:
     """The training air in a sentence ('' for the paper's air)."""
     if spec.air == "paper":
         return ""
-    what = ("real air (glider_jax.real_air: 40 % the paper's air, else Allen, "
-            "Gaussian or Gedeon thermals with wind, von Karman turbulence and cue "
-            "noise, harder as training goes on; the critics also see the drawn air; "
-            "docs/study.md, Training in real air)" if spec.air == "real" else
-            "varied air (glider_jax.varied_air, drawn anew each episode)"
-            if spec.air == "varied" else
-            f"S5's air {spec.air!r} ({airs.air(spec.air).what}; random air drawn "
-            "anew each episode)")
+    drawn = {"real": "real air (glider_jax.real_air: 40 % the paper's air, else "
+             "Allen, Gaussian or Gedeon thermals with wind, von Karman turbulence "
+             "and cue noise, harder as training goes on; the critics also see the "
+             "drawn air; docs/study.md, Training in real air)",
+             "varied": "varied air (glider_jax.varied_air, drawn anew each episode)"}
+    what = drawn.get(spec.air) or (f"S5's air {spec.air!r} ({airs.air(spec.air).what};"
+                                   " random air drawn anew each episode)")
     return (f"Trained in {what}, the critics updated every {spec.update_every} s; "
             "validation and evaluation fly the paper's air. ")
 

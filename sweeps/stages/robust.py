@@ -10,7 +10,7 @@ import jax
 import numpy as np
 
 from glider_jax.varied_air import TYPICAL_CUE_NOISE
-from sweeps.airs import AIR_TABLE, TURBULENCE_MODES, Air
+from sweeps.airs import AIR_TABLE, NAMES, TURBULENCE_MODES, Air
 from sweeps.spec import EVAL_STARTS, AgentSpec, cue_label, eval_params
 from sweeps.stages.fly import RolloutBatch, flight_labels, fly, rows
 from sweeps.stages.pilot import classical_flights
@@ -23,7 +23,6 @@ NOISE_LOW = TYPICAL_CUE_NOISE
 #: S5's conditions are the airs of the one registry (sweeps.airs): every entry,
 #: in the order that gives each its key.
 CONDITIONS: tuple[Air, ...] = AIR_TABLE
-NAMES = tuple(c.name for c in CONDITIONS)
 
 
 def condition_key(seed: int, name: str) -> jax.Array:
