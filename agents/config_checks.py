@@ -1,9 +1,13 @@
-"""What every learner's config shares (TD3Config, SHACConfig): static fields, the
-plain-JSON form, and the one-line checks that refuse a bad value before anything
-compiles, naming the config's field, its value and what is allowed.
+"""What every learner's config shares (TD3Config, SHACConfig): the fields both
+have (BaseLearnerConfig), how a field declares what it allows, the plain-JSON form,
+and the one-line checks that refuse a bad value before anything compiles, naming
+the config's field, its value and what is allowed.
 
-A learner's config module lists its numeric ranges and calls these checks on its
-static fields; nothing here knows a learner.
+A field says what it allows where it is declared: ``leaf(default, range)`` for a
+vmappable number, ``static(default, at_least=..., fraction=...)`` for a static
+one; a bool default makes a flag and a tuple default a list of widths.
+``check_declared`` checks them all; a learner's own checks add only what ties its
+fields together. Nothing here knows a learner.
 """
 
 from __future__ import annotations
@@ -30,9 +34,61 @@ POSITIVE: Range = (0.0, math.inf, False, False)
 NON_NEGATIVE: Range = (0.0, math.inf, True, False)
 
 
-def static(default: Any) -> Any:
-    """A static config field: part of the compiled program, not a vmappable leaf."""
-    return struct.field(pytree_node=False, default=default)
+def leaf(default: float, allowed: Range) -> Any:
+    """A numeric config leaf (vmappable) and the range it allows."""
+    return struct.field(default=default, metadata={"allowed": allowed})
+
+
+def static(default: Any, *, at_least: int | None = None,
+           fraction: bool = False) -> Any:
+    """A static config field: part of the compiled program, not a vmappable leaf.
+
+    at_least: an integer of at least this; fraction: None or a number in (0, 1].
+    """
+    meta: dict[str, Any] = {}
+    if at_least is not None:
+        meta["at_least"] = at_least
+    if fraction:
+        meta["fraction"] = True
+    return struct.field(pytree_node=False, default=default, metadata=meta)
+
+
+@struct.dataclass(kw_only=True)
+class BaseLearnerConfig:
+    """The fields every learner's config has (each learner's docstring says what
+    they mean to it): gamma (discount per env step), reward_scale (rewards times
+    it in the losses; reported returns unscaled), total_steps (env steps per
+    agent), actor_hidden / critic_hidden (MLP widths), normalize_obs, obs_dim /
+    action_dim (None: the env's), log_interval (env steps per metrics row),
+    critic (CRITICS), lr_final_fraction (None or the fraction the step sizes
+    fall to)."""
+
+    gamma: float = leaf(0.99, (0.0, 1.0, True, True))
+    reward_scale: float = leaf(1.0, POSITIVE)
+    total_steps: int = static(20_000, at_least=1)
+    actor_hidden: tuple[int, ...] = static((64, 64))
+    critic_hidden: tuple[int, ...] = static((64, 64))
+    normalize_obs: bool = static(True)
+    obs_dim: int | None = static(None)
+    action_dim: int | None = static(None)
+    log_interval: int = static(1000, at_least=1)
+    critic: str = static("symmetric")
+    lr_final_fraction: float | None = static(None, fraction=True)
+
+    @property
+    def privileged_critic(self) -> bool:
+        """Whether the critics see the env's critic observation."""
+        return self.critic == "privileged"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form (traced leaves as "<traced>", arrays as lists); every
+        field is written, a reader of older configs fills in the newer ones
+        (sweeps.storage.schema.migrate_config for a run folder)."""
+        return config_to_dict(self)
+
+    def fingerprint(self) -> str:
+        """A canonical JSON string identifying this configuration."""
+        return fingerprint(self)
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:
@@ -90,27 +146,26 @@ def check_int(config: Any, name: str, lo: int, hi: float | None = None) -> None:
              else f"integers in [{lo}, {hi}]")
 
 
-def check_static(config: Any, *, ints: dict[str, int] | None = None,
-                 flags: Iterable[str] = (), widths: Iterable[str] = (),
-                 fractions: Iterable[str] = ()) -> None:
-    """The static fields every learner has: ``ints`` (name -> lowest value),
-    ``flags`` (True or False), ``widths`` (tuples of positive integers),
-    ``fractions`` (None or a number in (0, 1]) and ``critic`` (CRITICS)."""
-    for name, lo in (ints or {}).items():
-        check_int(config, name, lo)
-    for name in flags:
-        if not isinstance(getattr(config, name), bool):
-            fail(config, name, getattr(config, name), "True or False")
-    for name in widths:
-        sizes = getattr(config, name)
-        if not isinstance(sizes, tuple) or not all(
-                isinstance(s, int) and s >= 1 for s in sizes):
-            fail(config, name, sizes, "a tuple of positive integers")
-    for name in fractions:
-        f = getattr(config, name)
-        if f is not None and (isinstance(f, bool) or not isinstance(
-                f, int | float) or not 0.0 < f <= 1.0):
-            fail(config, name, f, "None or a number in (0, 1]")
+def check_declared(config: Any) -> None:
+    """Every field against what its declaration allows: leaves in their range
+    (check_ranges), integers at their least, fractions None or in (0, 1], flags
+    True or False, widths tuples of positive integers; ``critic`` in CRITICS."""
+    fields = dataclasses.fields(config)
+    check_ranges(config, {f.name: f.metadata["allowed"] for f in fields
+                          if "allowed" in f.metadata})
+    for f in fields:
+        value = getattr(config, f.name)
+        if "at_least" in f.metadata:
+            check_int(config, f.name, f.metadata["at_least"])
+        elif f.metadata.get("fraction") and value is not None and (
+                isinstance(value, bool) or not isinstance(value, int | float)
+                or not 0.0 < value <= 1.0):
+            fail(config, f.name, value, "None or a number in (0, 1]")
+        elif isinstance(f.default, bool) and not isinstance(value, bool):
+            fail(config, f.name, value, "True or False")
+        elif isinstance(f.default, tuple) and (not isinstance(value, tuple) or not all(
+                isinstance(s, int) and s >= 1 for s in value)):
+            fail(config, f.name, value, "a tuple of positive integers")
     if config.critic not in CRITICS:
         fail(config, "critic", config.critic, " or ".join(map(repr, CRITICS)))
 
@@ -164,13 +219,16 @@ def checked_params(config: Any, kind: type,
                    checks: Iterable[Callable[[Any], None]], env: Env | None,
                    env_params: Any) -> Any:
     """The checks every learner config passes: its type, then ``checks`` (each
-    ``check(config)``), then with an env its obs and action dims and its
-    critic's observation; returns the env params checked against (None
-    without an env)."""
+    ``check(config)``), total_steps a multiple of log_interval, then with an env
+    its obs and action dims and its critic's observation; returns the env
+    params checked against (None without an env)."""
     if not isinstance(config, kind):
         raise TypeError(f"expected a {kind.__name__}, got {type(config).__name__}")
     for check in checks:
         check(config)
+    if config.total_steps % config.log_interval:
+        fail(config, "total_steps", config.total_steps,
+             f"a multiple of log_interval = {config.log_interval}")
     if env is None:
         return None
     params = env.default_params if env_params is None else env_params

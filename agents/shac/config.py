@@ -18,21 +18,19 @@ from flax import struct
 from agents.config_checks import (
     NON_NEGATIVE,
     POSITIVE,
-    Range,
+    BaseLearnerConfig,
     check_chunk_steps,
-    check_ranges,
-    check_static,
+    check_declared,
     checked_params,
-    config_to_dict,
     fail,
-    fingerprint,
+    leaf,
 )
 from agents.config_checks import static as _static
 from agents.contract import Env
 
 
-@struct.dataclass
-class SHACConfig:
+@struct.dataclass(kw_only=True)
+class SHACConfig(BaseLearnerConfig):
     """Short-horizon actor-critic hyper-parameters.
 
     Numeric leaves (vmappable): actor_lr, critic_lr (Adam step sizes), gamma
@@ -61,29 +59,20 @@ class SHACConfig:
     one env state per step instead of every intermediate).
     """
 
-    actor_lr: float = 2e-3
-    critic_lr: float = 2e-3
-    gamma: float = 0.99
-    lam: float = 0.95
-    target_alpha: float = 0.2
-    grad_clip: float = 1.0
-    reward_scale: float = 1.0
-    action_noise: float = 0.0
-    survival_scale: float = 1.0
-    total_steps: int = _static(65_536)
-    num_envs: int = _static(32)
-    horizon: int = _static(32)
-    critic_epochs: int = _static(16)
-    critic_minibatches: int = _static(4)
-    actor_hidden: tuple[int, ...] = _static((64, 64))
-    critic_hidden: tuple[int, ...] = _static((64, 64))
-    normalize_obs: bool = _static(True)
-    obs_dim: int | None = _static(None)
-    action_dim: int | None = _static(None)
-    log_interval: int = _static(8192)
-    critic: str = _static("symmetric")
-    lr_final_fraction: float | None = _static(None)
-    stagger_steps: int = _static(0)
+    actor_lr: float = leaf(2e-3, POSITIVE)
+    critic_lr: float = leaf(2e-3, POSITIVE)
+    lam: float = leaf(0.95, (0.0, 1.0, True, False))
+    target_alpha: float = leaf(0.2, (0.0, 1.0, True, False))
+    grad_clip: float = leaf(1.0, POSITIVE)
+    action_noise: float = leaf(0.0, NON_NEGATIVE)
+    survival_scale: float = leaf(1.0, POSITIVE)
+    total_steps: int = _static(65_536, at_least=1)
+    num_envs: int = _static(32, at_least=1)
+    horizon: int = _static(32, at_least=1)
+    critic_epochs: int = _static(16, at_least=1)
+    critic_minibatches: int = _static(4, at_least=1)
+    log_interval: int = _static(8192, at_least=1)
+    stagger_steps: int = _static(0, at_least=0)
     remat: bool = _static(True)
 
     @property
@@ -96,54 +85,16 @@ class SHACConfig:
         """Windows (actor updates) of a whole run."""
         return self.total_steps // self.window_steps
 
-    @property
-    def privileged_critic(self) -> bool:
-        return self.critic == "privileged"
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (traced leaves as "<traced>", arrays as lists)."""
-        return config_to_dict(self)
-
-    def fingerprint(self) -> str:
-        return fingerprint(self)
-
-
-#: SHACConfig's numeric leaves and their ranges.
-RANGES: dict[str, Range] = {
-    "actor_lr": POSITIVE,
-    "critic_lr": POSITIVE,
-    "gamma": (0.0, 1.0, True, True),
-    "lam": (0.0, 1.0, True, False),
-    "target_alpha": (0.0, 1.0, True, False),
-    "grad_clip": POSITIVE,
-    "reward_scale": POSITIVE,
-    "action_noise": NON_NEGATIVE,
-    "survival_scale": POSITIVE,
-}
-
-
-def _check_numeric(c: SHACConfig) -> None:
-    check_ranges(c, RANGES)
-
-
-def _check_static(c: SHACConfig) -> None:
-    """Counts, schedule, critic, flags and widths; the windows tile a metrics
-    row and the rows the run."""
-    check_static(c, ints={"num_envs": 1, "horizon": 1, "critic_epochs": 1,
-                          "critic_minibatches": 1, "total_steps": 1,
-                          "log_interval": 1, "stagger_steps": 0},
-                 flags=("normalize_obs", "remat"),
-                 widths=("actor_hidden", "critic_hidden"),
-                 fractions=("lr_final_fraction",))
+def _check_combined(c: SHACConfig) -> None:
+    """What ties the fields together (each field's own range is checked where
+    it is declared): the windows tile a metrics row and the rows the run."""
     if c.window_steps % c.critic_minibatches:
         fail(c, "critic_minibatches", c.critic_minibatches,
              f"a divisor of num_envs x horizon = {c.window_steps}")
     if c.log_interval % c.window_steps:
         fail(c, "log_interval", c.log_interval,
              f"a multiple of num_envs x horizon = {c.window_steps}")
-    if c.total_steps % c.log_interval:
-        fail(c, "total_steps", c.total_steps,
-             f"a multiple of log_interval = {c.log_interval}")
 
 
 def validate_shac_config(config: SHACConfig, env: Env | None = None,
@@ -155,7 +106,7 @@ def validate_shac_config(config: SHACConfig, env: Env | None = None,
     assumed (the contract), and critic="privileged" needs its critic
     observation.
     """
-    checked_params(config, SHACConfig, (_check_numeric, _check_static), env,
+    checked_params(config, SHACConfig, (check_declared, _check_combined), env,
                    env_params)
 
 

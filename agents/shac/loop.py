@@ -37,36 +37,23 @@ from flax import struct
 
 from agents.contract import FINAL_CRITIC_OBSERVATION, Env, has_break_margins
 from agents.keys import raw_key
+from agents.learner_state import LearnerState
 from agents.networks import MLP, Actor
 from agents.shac.config import (
     SHACConfig,
     validate_shac_chunk_steps,
     validate_shac_config,
 )
-from agents.spaces import Scaling, make_scaling
+from agents.spaces import make_scaling
 
 Metrics = dict[str, jax.Array]
 
 
-@struct.dataclass
-class SHACState:
-    """One agent: actor, critic and target critic params, their Adam states, the
-    num_envs env states and observations, the rng key (raw uint32 (2,)), env
-    steps done (all envs together), each env's running unscaled return, and the
-    Scaling of observations/actions (critic_scaling for a privileged critic)."""
-
-    actor: Any
-    critic: Any
-    critic_target: Any
-    actor_opt: Any
-    critic_opt: Any
-    env_state: Any
-    obs: jax.Array
-    key: jax.Array
-    step: jax.Array
-    episode_return: jax.Array
-    scaling: Scaling
-    critic_scaling: Scaling | None = None
+@struct.dataclass(kw_only=True)
+class SHACState(LearnerState):
+    """One agent (agents.learner_state.LearnerState's fields, nothing more): its
+    env state, observation and running return are num_envs wide, step counts
+    all envs together."""
 
 
 class WindowDraws(NamedTuple):

@@ -8,18 +8,17 @@ a batch of them (call ``make_train`` inside the mapped function).
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 
 import jax
 import numpy as np
 from flax import struct
 
-from agents.config_checks import config_to_dict, fingerprint
+from agents.config_checks import NON_NEGATIVE, POSITIVE, BaseLearnerConfig, leaf
 from agents.config_checks import static as _static
 
 
-@struct.dataclass
-class TD3Config:
+@struct.dataclass(kw_only=True)
+class TD3Config(BaseLearnerConfig):
     """TD3 hyper-parameters (defaults: TD3 paper / CleanRL / sbx).
 
     Numeric leaves (vmappable): learning_rate (actor and critic Adam step size),
@@ -52,33 +51,22 @@ class TD3Config:
     MLP; agents.networks.RecurrentActor).
     """
 
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005
-    policy_noise: float = 0.2
-    noise_clip: float = 0.5
-    exploration_noise: float = 0.1
-    reward_scale: float = 1.0
-    total_steps: int = _static(20_000)
-    buffer_size: int = _static(100_000)
-    batch_size: int = _static(256)
+    learning_rate: float = leaf(3e-4, POSITIVE)
+    tau: float = leaf(0.005, (0.0, 1.0, False, True))
+    policy_noise: float = leaf(0.2, NON_NEGATIVE)
+    noise_clip: float = leaf(0.5, NON_NEGATIVE)
+    exploration_noise: float = leaf(0.1, NON_NEGATIVE)
+    buffer_size: int = _static(100_000, at_least=1)
+    batch_size: int = _static(256, at_least=1)
     learning_starts: int | None = _static(None)
-    policy_delay: int = _static(2)
-    actor_hidden: tuple[int, ...] = _static((64, 64))
-    critic_hidden: tuple[int, ...] = _static((64, 64))
-    normalize_obs: bool = _static(True)
-    obs_dim: int | None = _static(None)
-    action_dim: int | None = _static(None)
-    log_interval: int = _static(1000)
+    policy_delay: int = _static(2, at_least=1)
     matmul_dtype: str = _static("float32")
-    critic: str = _static("symmetric")
-    lr_final_fraction: float | None = _static(None)
-    update_every: int = _static(1)
+    update_every: int = _static(1, at_least=1)
     history_frames: int = _static(0)
     history_last_action: bool = _static(False)
     final_capacity: int | None = _static(None)
     actor: str = _static("mlp")
-    actor_gru_width: int = _static(64)
+    actor_gru_width: int = _static(64, at_least=1)
 
     @property
     def warmup_steps(self) -> int:
@@ -92,24 +80,6 @@ class TD3Config:
     def replay_capacity(self) -> int:
         """Steps the replay holds: min(buffer_size, total_steps)."""
         return min(self.buffer_size, self.total_steps)
-
-    @property
-    def privileged_critic(self) -> bool:
-        """Whether the critics see the env's critic observation."""
-        return self.critic == "privileged"
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (array leaves become nested lists).
-
-        Every field is written; a reader of configs saved before some fields
-        existed fills them in (sweeps.storage.schema.migrate_config for a run
-        folder).
-        """
-        return config_to_dict(self)
-
-    def fingerprint(self) -> str:
-        """A canonical JSON string identifying this configuration."""
-        return fingerprint(self)
 
 
 def stack_configs(configs: list[TD3Config]) -> TD3Config:

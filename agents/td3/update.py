@@ -11,14 +11,15 @@ from flax import struct
 
 from agents.contract import Env
 from agents.keys import raw_key
+from agents.learner_state import LearnerState
 from agents.networks import Actor, Critic, RecurrentActor, TwinCritic, first_head
-from agents.spaces import Scaling, window_scaling
+from agents.spaces import window_scaling
 from agents.td3.config import TD3Config
 from agents.td3.replay import Replay, Transition, policy_window, replay_init
 
 
-@struct.dataclass
-class TrainState:
+@struct.dataclass(kw_only=True)
+class TrainState(LearnerState):
     """Everything one agent needs to continue training (a pytree of arrays).
 
     actor/critic params and their targets, Adam states, the replay
@@ -33,20 +34,8 @@ class TrainState:
     (None for a symmetric critic).
     """
 
-    actor: Any
     actor_target: Any
-    critic: Any
-    critic_target: Any
-    actor_opt: Any
-    critic_opt: Any
     buffer: Replay
-    env_state: Any
-    obs: jax.Array
-    key: jax.Array
-    step: jax.Array
-    episode_return: jax.Array
-    scaling: Scaling
-    critic_scaling: Scaling | None = None
     critic_obs: jax.Array | None = None
     acting_obs: jax.Array | None = None
 

@@ -7,13 +7,9 @@ from typing import Any
 
 from agents.config_checks import (
     CRITICS,
-    NON_NEGATIVE,
-    POSITIVE,
-    Range,
     check_chunk_steps,
+    check_declared,
     check_int,
-    check_ranges,
-    check_static,
     checked_params,
     fail,
 )
@@ -23,33 +19,13 @@ from agents.td3.replay import MAX_FRAMES
 
 __all__ = ["CRITICS", "validate_chunk_steps", "validate_config"]
 
-#: TD3Config's numeric leaves and their ranges.
-RANGES: dict[str, Range] = {
-    "learning_rate": POSITIVE,
-    "gamma": (0.0, 1.0, True, True),
-    "tau": (0.0, 1.0, False, True),
-    "policy_noise": NON_NEGATIVE,
-    "noise_clip": NON_NEGATIVE,
-    "exploration_noise": NON_NEGATIVE,
-    "reward_scale": POSITIVE,
-}
-
-
-def _check_numeric(c: TD3Config) -> None:
-    check_ranges(c, RANGES)
-
-
 #: TD3Config.actor's choices: frame stacking (an MLP of the window) or a GRU.
 ACTORS = ("mlp", "gru")
 
 
-def _check_static(c: TD3Config) -> None:
-    """Sizes, intervals, warm-up, history, matmul type, critic and widths."""
-    check_static(c, ints={"total_steps": 1, "batch_size": 1, "buffer_size": 1,
-                          "policy_delay": 1, "update_every": 1},
-                 flags=("normalize_obs", "history_last_action"),
-                 widths=("actor_hidden", "critic_hidden"),
-                 fractions=("lr_final_fraction",))
+def _check_combined(c: TD3Config) -> None:
+    """What ties the fields together (each field's own range is checked where
+    it is declared): sizes, intervals, warm-up, history, matmul type, actor."""
     if c.batch_size > c.buffer_size:
         fail(c, "batch_size", c.batch_size, f"at most buffer_size = {c.buffer_size}")
     per_actor = c.policy_delay * c.update_every  # env steps per actor update
@@ -57,9 +33,6 @@ def _check_static(c: TD3Config) -> None:
     if c.log_interval % per_actor:
         fail(c, "log_interval", c.log_interval,
              f"a multiple of policy_delay x update_every = {per_actor}")
-    if c.total_steps % c.log_interval:
-        fail(c, "total_steps", c.total_steps,
-             f"a multiple of log_interval = {c.log_interval}")
     if c.learning_starts is not None:
         check_int(c, "learning_starts", 0, c.total_steps)
     _check_history(c)
@@ -67,7 +40,6 @@ def _check_static(c: TD3Config) -> None:
         fail(c, "matmul_dtype", c.matmul_dtype, "'float32' or 'bfloat16'")
     if c.actor not in ACTORS:
         fail(c, "actor", c.actor, " or ".join(repr(a) for a in ACTORS))
-    check_int(c, "actor_gru_width", 1)
 
 
 def _check_history(c: TD3Config) -> None:
@@ -92,7 +64,7 @@ def validate_config(config: TD3Config, env: Env | None = None,
     action_dim are checked against env.observation_space / env.action_space,
     and critic="privileged" needs the env's critic observation (a 1-D Box).
     """
-    checked_params(config, TD3Config, (_check_numeric, _check_static), env,
+    checked_params(config, TD3Config, (check_declared, _check_combined), env,
                    env_params)
 
 
