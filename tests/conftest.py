@@ -111,3 +111,11 @@ def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep") / "run"
     assert main(["paper", "--preset", "tiny", "--out", str(out)]) == 0
     return out
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist's ``--dist loadgroup`` every test that reads the tiny
+    run shares one worker, so the run is made once, not once per worker."""
+    for item in items:
+        if "tiny_run" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("tiny_run"))
