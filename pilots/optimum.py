@@ -207,35 +207,45 @@ def _catastrophic(params: EnvParams, flight, alt, airspeed, alpha):
             | (airspeed > params.max_airspeed + 15.0) | (jnp.abs(alpha) > 30 * DEG))
 
 
+def surrogate_start(params: EnvParams):
+    """The surrogate's carry at the start: (flight, PI integral, t s, dead)."""
+    f0 = start_state(params)
+    return (f0, zero_integral(f0.pos_ned), jnp.zeros((), f0.pos_ned.dtype),
+            jnp.zeros((), bool))
+
+
+def surrogate_step(params: EnvParams, n_sub: int, carry, action):
+    """One surrogate agent step from ``carry`` (surrogate_start's form): the new
+    carry and (reward J/kg, h m, V m/s, alpha rad, dead). A dead flight is held
+    at the start state (no gradient) and scores 0."""
+    flight, integral, t, dead = carry
+    safe = jax.lax.stop_gradient(start_state(params))
+    flight = jax.tree.map(lambda s, f: jnp.where(dead, s, f), safe, flight)
+    flight, integral, r, alt, vel, alpha = _agent_step(
+        params, n_sub, flight, integral, t, action)
+    dead = dead | _catastrophic(params, flight, alt, vel, alpha)
+    out = (jnp.where(dead, 0.0, r), alt, vel, alpha, dead)
+    return (flight, integral, t + params.agent_step_s, dead), out
+
+
 def _surrogate_rollout(params: EnvParams, actions: jax.Array, n_sub: int):
     """Fly actions (T, 2) in the surrogate; per step (reward, h, V, alpha, dead)."""
-    f0 = start_state(params)
-    dtype = f0.pos_ned.dtype
-
-    def body(carry, action):
-        flight, integral, t, dead = carry
-        safe = jax.lax.stop_gradient(f0)
-        flight = jax.tree.map(lambda s, f: jnp.where(dead, s, f), safe, flight)
-        flight, integral, r, alt, vel, alpha = _agent_step(
-            params, n_sub, flight, integral, t, action)
-        dead = dead | _catastrophic(params, flight, alt, vel, alpha)
-        out = (jnp.where(dead, 0.0, r), alt, vel, alpha, dead)
-        return (flight, integral, t + params.agent_step_s, dead), out
-
-    carry = (f0, zero_integral(f0.pos_ned), jnp.zeros((), dtype), jnp.zeros((), bool))
-    return jax.lax.scan(body, carry, actions)[1]
+    return jax.lax.scan(partial(surrogate_step, params, n_sub),
+                        surrogate_start(params), actions)[1]
 
 
-def _hard_return(params: EnvParams, reward, alt, vel, alpha, dead):
+def hard_return(params: EnvParams, reward, alt, vel, alpha, dead):
     """R (J/kg) with the break conditions: the sum up to the first terminated step."""
     term = envelope_exceeded(params, alt, vel, alpha) | dead
     before = jnp.cumsum(term) - term
     return jnp.sum(jnp.where(before == 0, reward, 0.0))
 
 
-def _soft_return(params, settings: OptimiseSettings, kappa, reward, alt, vel, alpha,
-                 dead):
-    """Surrogate R (J/kg): each reward weighted by the soft survival before it."""
+def soft_return(params, settings: OptimiseSettings, kappa, reward, alt, vel, alpha,
+                dead, live=None):
+    """Surrogate R (J/kg): each reward weighted by the soft survival before it;
+    steps where ``live`` (bool, per step; None: all) is False neither score nor
+    weigh."""
     s_h = kappa * settings.scale_altitude
     s_v = kappa * settings.scale_airspeed
     s_a = kappa * settings.scale_alpha
@@ -244,6 +254,8 @@ def _soft_return(params, settings: OptimiseSettings, kappa, reward, alt, vel, al
           + jax.nn.log_sigmoid((params.max_airspeed - vel) / s_v)
           + jax.nn.log_sigmoid((params.max_alpha - alpha) / s_a))
     ls = jnp.where(dead | ~jnp.isfinite(ls), _DEAD_LOG_WEIGHT, ls)
+    if live is not None:
+        ls, reward = jnp.where(live, ls, 0.0), jnp.where(live, reward, 0.0)
     log_w = jnp.cumsum(ls) - ls
     return jnp.sum(jnp.exp(log_w) * reward)
 
@@ -253,8 +265,8 @@ def surrogate_returns(params: EnvParams, z: jax.Array, kappa, n_sub: int,
     """(soft R, hard R) in J/kg of actions tanh(z), z (T, 2), flown with n_sub RK4
     steps per agent step; soft R is what the optimiser climbs."""
     outs = _surrogate_rollout(params, jnp.tanh(z), n_sub)
-    return (_soft_return(params, settings, kappa, *outs),
-            _hard_return(params, *outs))
+    return (soft_return(params, settings, kappa, *outs),
+            hard_return(params, *outs))
 
 
 # -------------------------------------------------------------- initialisations
@@ -329,14 +341,14 @@ def initial_actions(params: EnvParams, key: jax.Array,
     scale = jax.random.uniform(k_scale, (n_pilot, 1, 1), maxval=0.6)
     scale = jnp.where(jnp.arange(n_pilot)[:, None, None] % 4 >= 2, scale, 0.0)
     noise = scale * jax.random.normal(k_noise, pilots.shape)
-    pilots = jnp.tanh(_to_free(pilots) + noise)
+    pilots = jnp.tanh(to_free(pilots) + noise)
     return jnp.concatenate([const, pilots.astype(const.dtype)], axis=0)
 
 
 # ---------------------------------------------------------------------- optimiser
 
 
-def _to_free(actions):
+def to_free(actions):
     """z with tanh(z) = actions, actions clipped into (-1, 1)."""
     return jnp.arctanh(jnp.clip(actions, -0.995, 0.995))
 
@@ -399,7 +411,7 @@ def _optimise_core(params: EnvParams, key, init_actions, settings: OptimiseSetti
     """The whole optimisation from one start: pure, jittable, vmappable over params."""
     init = _initial_set(params, key, settings, init_actions)
     coarse_z, coarse_r, _ = _ascend(
-        params, settings, _to_free(init), _coarse_substeps(params, settings),
+        params, settings, to_free(init), _coarse_substeps(params, settings),
         settings.coarse_iterations, settings.lr_coarse,
         _kappas(settings, settings.coarse_iterations, init.dtype))
     keep = min(settings.keep, init.shape[0])

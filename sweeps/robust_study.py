@@ -60,19 +60,21 @@ def _condition(run: RunDir, condition, policy, env, table, spec: dict) -> None:
     random_R = _random_optimum(run, condition, key, spec)
     seeds, flown_R = robust.warm_starts(
         rows, np.concatenate([agent_actions, pilot_actions]), len(EVAL_STARTS))
-    warm_R = robust.optimum_R(condition, key, 0, spec["iterations"],
-                              spec["fine_iterations"], init_actions=seeds)
+    warm_R, refined_R = robust.warm_optimum(
+        condition, key, spec["iterations"], spec["fine_iterations"], seeds,
+        spec.get("refine_windows", 0))
     folder = run.path / CONDITIONS
     if is_main():
         folder.mkdir(exist_ok=True)
     write_csv(folder / f"{condition.name}.csv", rows, overwrite=True)
-    fair = robust.fair_optimum(random_R, warm_R, flown_R)
+    fair = robust.fair_optimum(random_R, warm_R, flown_R, refined_R)
     if not condition.own_optimum:  # the paper's air: its reference bounds it too
         fair = np.maximum(fair, _references(run.path, "paper")["optimum_R"])
     write_json(folder / f"{condition.name}.json",
                {"optimum_R": fair.tolist(),
                 "random_R": random_R.tolist(), "warm_R": warm_R.tolist(),
-                "flown_R": flown_R.tolist(), "what": condition.what})
+                "flown_R": flown_R.tolist(), "what": condition.what,
+                **({} if refined_R is None else {"refined_R": refined_R.tolist()})})
 
 
 def _random_optimum(run: RunDir, condition, key, spec: dict) -> np.ndarray:
@@ -137,6 +139,8 @@ def _write_outputs(run: RunDir, spec: dict) -> None:
 #: optimum.csv's reference columns (J/kg) and the conditions/NAME.json keys they
 #: hold: R, what S5 scores against (robust.fair_optimum); R_random, B2 from
 #: random restarts alone (the reference before the warm start); R_warm, B2
-#: warm-started from the flown flights; R_flown, the best flight flown there.
+#: warm-started from the flown flights; R_flown, the best flight flown there;
+#: R_refined, R_warm's sequence refined in receding windows (pilots.receding;
+#: empty for folders made without --refine-windows).
 OPTIMUM_REFERENCES = {"R": "optimum_R", "R_random": "random_R", "R_warm": "warm_R",
-                      "R_flown": "flown_R"}
+                      "R_flown": "flown_R", "R_refined": "refined_R"}

@@ -50,7 +50,7 @@ def test_surrogate_hard_return_is_step_env_return(start_x, min_altitude):
                       jnp.asarray(rng.uniform(-0.9, 0.9, (12, 2)))])
     exact = jax.jit(jax.vmap(lambda a: op.rollout(params, a)))(acts)
     hard = jax.jit(jax.vmap(lambda a: op.surrogate_returns(
-        params, op._to_free(a), 0.1, params.substeps)[1]))(acts)
+        params, op.to_free(a), 0.1, params.substeps)[1]))(acts)
     steps = np.asarray(exact[1].counted.sum(axis=1))
     if min_altitude > 90.0:
         assert steps.min() < 12  # the break condition fired

@@ -120,7 +120,7 @@ def test_robust_command_end_to_end(tiny_run, tmp_path):
     out = tmp_path / "rob"
     assert main(["robust", str(tiny_run), "--conditions", "gedeon,noise-low",
                  "--restarts", "1", "--iterations", "2", "--fine-iterations", "1",
-                 "--out", str(out)]) == 0
+                 "--refine-windows", "50", "--out", str(out)]) == 0
     rows = read_csv(out / "robust.csv")
     n_agents = len(json.loads((tiny_run / "agents" / "agents.json").read_text())
                    ["agents"])
@@ -143,8 +143,11 @@ def test_robust_command_end_to_end(tiny_run, tmp_path):
     assert [r["R_random"] for r in paper] == [r["R_random"] for r in noise]
     assert all(n["R"] >= p["R"] for p, n in zip(paper, noise, strict=True))
     for r in opt:  # the reference is the best of its sources
-        assert r["R"] == max(r["R_random"], r["R_warm"], r["R_flown"]) or (
-            r["condition"] == "noise-low")
+        sources = [r[c] for c in ("R_random", "R_warm", "R_flown", "R_refined")]
+        assert r["R"] == max(sources) or r["condition"] == "noise-low"
+        # the windows keep a change only where the exact R rises (the same
+        # sequence scored in another compiled batch: float-level differences)
+        assert r["R_refined"] >= r["R_warm"] - 1e-4 * abs(r["R_warm"]) - 0.01
         flown = [f["R"] for f in rows if f["stage"] == r["condition"]
                  and f["eval_start"] == r["eval_start"]]
         assert r["R_flown"] == pytest.approx(max(flown))

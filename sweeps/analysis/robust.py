@@ -254,6 +254,14 @@ def _optimum_source(spec: dict) -> str:
     return f", taken from {spec['optimum_from']}{mine}"
 
 
+def _windows(spec: dict) -> str:
+    """The receding windows of the warm-started B2, for the report's first line
+    ('' for folders made without them)."""
+    n = spec.get("refine_windows", 0)
+    return (f" The warm-started B2 is refined in receding windows of {n} s, "
+            f"moving {max(1, n // 2)} s at a time (pilots.receding)." if n else "")
+
+
 def random_section(rows: list[dict], random_optimum: dict[str, np.ndarray],
                    conditions) -> list[str]:
     """The fractions against B2 from random restarts alone (the reference before
@@ -287,7 +295,7 @@ def write_summary_and_report(run_path: Path, manifest: Manifest, rows: list[dict
     figure(summary, names, run_path / ROBUST_FIGURE)
     text = [f"# Robustness of {spec['run']}", "", *provenance_lines(manifest),
             f"B2 with {spec['restarts']} restarts per start"
-            f"{_optimum_source(spec)}.", "",
+            f"{_optimum_source(spec)}.{_windows(spec)}", "",
             *report_section(summary, names, what, random_optimum),
             *endings_section(rows, names)]
     if random_optimum is not None:

@@ -32,16 +32,25 @@ def count(text: str) -> int:
     return value
 
 
-def frames(text: str) -> int:
-    """An integer in [0, MAX_MEMORY_FRAMES] (argparse type of --memory-frames)."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value <= spec.MAX_MEMORY_FRAMES:
-        raise argparse.ArgumentTypeError(f"{text!r} is invalid; allowed: an integer "
-                                         f"0 to {spec.MAX_MEMORY_FRAMES}")
-    return value
+def integer_in(low: int, high: int) -> Callable[[str], int]:
+    """An argparse type: an integer in [low, high]."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = low - 1
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text!r} is invalid; allowed: an "
+                                             f"integer {low} to {high}")
+        return value
+    return parse
+
+
+#: --memory-frames' type: an integer in [0, MAX_MEMORY_FRAMES].
+frames = integer_in(0, spec.MAX_MEMORY_FRAMES)
+#: S5's receding windows of B2 (--refine-windows), setpoints per window: 0 (none)
+#: to an episode's 100.
+REFINE_WINDOWS_MAX = 100
 
 
 def number(text: str) -> float:
@@ -242,6 +251,11 @@ def robust_options(parser: argparse.ArgumentParser) -> None:
                              "conditions and seed (e.g. docs/robust-run): the report "
                              "puts these agents beside those, R / B2 and ranks "
                              "(default: none)")
+    parser.add_argument("--refine-windows", type=integer_in(0, REFINE_WINDOWS_MAX),
+                        default=10, metavar="N",
+                        help="refine the warm-started B2 in receding windows of N "
+                             "one-second setpoints, moving N/2 at a time "
+                             "(pilots.receding; kept only where R rises; 0 = none)")
     parser.add_argument("--own-optimum", default=None, metavar="NAMES",
                         help="conditions, joined by ',', whose B2 is optimised "
                              "here even with --optimum-from (their air changed "

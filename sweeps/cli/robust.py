@@ -67,6 +67,7 @@ def cmd_robust(args: argparse.Namespace) -> None:
                 "own_optimum": [n.strip() for n in own],
                 "restarts": args.restarts, "iterations": args.iterations,
                 "fine_iterations": args.fine_iterations, "seed": 0,
+                "refine_windows": args.refine_windows,
                 "air_versions": {c.name: c.air_version for c in robust.CONDITIONS
                                  if c.name in parse_conditions(args.conditions)},
                 "optimum_from": (None if args.optimum_from is None

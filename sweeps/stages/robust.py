@@ -72,21 +72,47 @@ def fly_classical(condition: Air, key) -> tuple[list[dict], np.ndarray]:
     return out, np.asarray(traj["action"])
 
 
-def optimum_R(condition: Air, key, restarts: int, iterations: int | None,
-              fine_iterations: int | None, init_actions=None) -> np.ndarray:
-    """B2's R (8,) from the eight starts in ``condition`` (the same flights' air):
-    ``restarts`` random initialisations each, or, given ``init_actions`` (8, m,
-    T, 2), those m sequences per start alone (restarts is then ignored)."""
+def _optimise(condition: Air, key, restarts: int, iterations: int | None,
+              fine_iterations: int | None, init_actions=None):
+    """B2 from the eight starts in ``condition``: (their EnvParams, the
+    OptimumResult over the starts)."""
     from pilots.optimum import optimise_starts
 
     params = [condition_params(condition, s, (), key)
               for s in range(len(EVAL_STARTS))]
     if init_actions is not None:
         restarts = int(np.shape(init_actions)[1])
-    result = optimise_starts(params, jax.random.fold_in(key, 7), restarts=restarts,
-                             iterations=iterations, fine_iterations=fine_iterations,
-                             init_actions=init_actions)
+    return params, optimise_starts(
+        params, jax.random.fold_in(key, 7), restarts=restarts, iterations=iterations,
+        fine_iterations=fine_iterations, init_actions=init_actions)
+
+
+def optimum_R(condition: Air, key, restarts: int, iterations: int | None,
+              fine_iterations: int | None, init_actions=None) -> np.ndarray:
+    """B2's R (8,) from the eight starts in ``condition`` (the same flights' air):
+    ``restarts`` random initialisations each, or, given ``init_actions`` (8, m,
+    T, 2), those m sequences per start alone (restarts is then ignored)."""
+    result = _optimise(condition, key, restarts, iterations, fine_iterations,
+                       init_actions)[1]
     return np.asarray(result.R, np.float64)
+
+
+def warm_optimum(condition: Air, key, iterations: int | None,
+                 fine_iterations: int | None, init_actions, window_steps: int
+                 ) -> tuple[np.ndarray, np.ndarray | None]:
+    """B2 warm-started from ``init_actions`` (8, m, T, 2) alone, then (window_steps
+    > 0) its best sequence refined in receding windows of that many steps
+    (pilots.receding): (warm R (8,), refined R (8,) or None), J/kg."""
+    params, result = _optimise(condition, key, 0, iterations, fine_iterations,
+                               init_actions)
+    warm = np.asarray(result.R, np.float64)
+    if window_steps <= 0:
+        return warm, None
+    from pilots.receding import WindowSettings, refine_starts
+
+    ws = WindowSettings(steps=window_steps, stride=max(1, window_steps // 2))
+    refined = np.asarray(refine_starts(params, result.actions, ws)[1], np.float64)
+    return warm, refined
 
 
 #: The agents' flights per start that seed B2's warm start (the best by R),
@@ -119,16 +145,18 @@ def warm_starts(rows: list[dict], actions: np.ndarray, n_starts: int,
     return np.stack(seeds), np.asarray(best, np.float64)
 
 
-def fair_optimum(random_R: np.ndarray, warm_R: np.ndarray, flown_R: np.ndarray
-                 ) -> np.ndarray:
+def fair_optimum(random_R: np.ndarray, warm_R: np.ndarray, flown_R: np.ndarray,
+                 refined_R: np.ndarray | None = None) -> np.ndarray:
     """The reference S5 scores against, (8,) J/kg: per start the best of B2 from
-    random restarts, B2 warm-started from the flown flights, and the best flight
-    flown there, so at least as good as every pilot flown from that start. An
-    open-loop bound with foreknowledge of the air (every gust included)."""
-    return np.maximum(np.maximum(random_R, warm_R), flown_R)
+    random restarts, B2 warm-started from the flown flights (and refined in
+    receding windows, where given), and the best flight flown there, so at least
+    as good as every pilot flown from that start. An open-loop bound with
+    foreknowledge of the air (every gust included)."""
+    fair = np.maximum(np.maximum(random_R, warm_R), flown_R)
+    return fair if refined_R is None else np.maximum(fair, refined_R)
 
 
 __all__ = ["CONDITIONS", "NAMES", "NOISE_LOW", "TURBULENCE_MODES", "Air",
            "agent_flights", "WARM_AGENT_FLIGHTS", "condition_key",
            "condition_params", "fair_optimum", "fly_agents", "fly_classical",
-           "optimum_R", "warm_starts"]
+           "optimum_R", "warm_optimum", "warm_starts"]
