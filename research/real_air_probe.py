@@ -217,36 +217,31 @@ def summarise(res, b2):
             for name, r in res.items()}
 
 
+#: The probe's settings: (option, type, default, help).
+PROBE_OPTIONS = (
+    ("--seeds", int, 4, None), ("--seed0", int, 0, None),
+    ("--steps", int, 35_000, None), ("--chunk", int, 5_000, None),
+    ("--memory", int, 2, None), ("--critic-extras", str, "altitude", None),
+    ("--critic-air", str, "", None), ("--obs-bounds", str, "paper", None),
+    ("--p-paper", float, 0.4, None), ("--p-allen", float, 0.25, None),
+    ("--p-turb", float, 0.5, None), ("--p-paper-turb", float, 0.0, None),
+    ("--p-gedeon", float, 0.5, None), ("--w0", str, "5,10", "m/s, LOW,HIGH"),
+    ("--radius", str, "40,65", "m, LOW,HIGH"), ("--max-thermals", int, 2, None),
+    ("--offset", float, 25.0, None), ("--max-wind", float, 4.0, None),
+    ("--max-turb", float, 1.0, None), ("--max-noise", float, 2.0, None),
+    ("--modes", int, 16, None), ("--ramp", int, 0, None),
+    ("--min-d", float, 0.0, None), ("--draws", int, 48, None),
+)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("out")
     ap.add_argument("--baseline", default=None, help="a run folder: fly its S0 agents")
     ap.add_argument("--air", default="real", choices=("paper", "varied", "real"))
     ap.add_argument("--cues", default="all")
-    ap.add_argument("--seeds", type=int, default=4)
-    ap.add_argument("--seed0", type=int, default=0)
-    ap.add_argument("--steps", type=int, default=35_000)
-    ap.add_argument("--chunk", type=int, default=5_000)
-    ap.add_argument("--memory", type=int, default=2)
-    ap.add_argument("--critic-extras", default="altitude")
-    ap.add_argument("--critic-air", default="")
-    ap.add_argument("--obs-bounds", default="paper")
-    ap.add_argument("--p-paper", type=float, default=0.4)
-    ap.add_argument("--p-allen", type=float, default=0.25)
-    ap.add_argument("--p-turb", type=float, default=0.5)
-    ap.add_argument("--p-paper-turb", type=float, default=0.0)
-    ap.add_argument("--p-gedeon", type=float, default=0.5)
-    ap.add_argument("--w0", default="5,10", help="m/s, LOW,HIGH")
-    ap.add_argument("--radius", default="40,65", help="m, LOW,HIGH")
-    ap.add_argument("--max-thermals", type=int, default=2)
-    ap.add_argument("--offset", type=float, default=25.0)
-    ap.add_argument("--max-wind", type=float, default=4.0)
-    ap.add_argument("--max-turb", type=float, default=1.0)
-    ap.add_argument("--max-noise", type=float, default=2.0)
-    ap.add_argument("--modes", type=int, default=16)
-    ap.add_argument("--ramp", type=int, default=0)
-    ap.add_argument("--min-d", type=float, default=0.0)
-    ap.add_argument("--draws", type=int, default=48)
+    for name, kind, default, unit in PROBE_OPTIONS:
+        ap.add_argument(name, type=kind, default=default, help=unit)
     ap.add_argument("--s5-chunks", default="-3,-2,-1",
                     help="'all' or chunk indices (negative from the end)")
     ap.add_argument("--update-every", type=int, default=1)
