@@ -133,6 +133,7 @@ def refine_in_windows(params: EnvParams, actions: jax.Array,
     window by window (module docstring); R never below that of ``actions``."""
     actions = jnp.clip(jnp.asarray(actions), -1.0, 1.0)
     r0 = rollout(params, actions)[0]
+    r0 = jnp.where(jnp.isfinite(r0), r0, -jnp.inf)  # a non-finite flight: any beats it
     starts = jnp.arange(0, actions.shape[0], ws.stride)
 
     def body(carry, t0):

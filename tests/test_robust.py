@@ -185,6 +185,9 @@ def test_the_reference_is_at_least_every_source():
     random_R, warm_R, flown_R = (np.array([5.0, 1.0, 2.0]), np.array([1.0, 6.0, 2.0]),
                                  np.array([0.0, 2.0, 7.0]))
     assert robust.fair_optimum(random_R, warm_R, flown_R).tolist() == [5, 6, 7]
+    refined = np.array([4.0, 6.5, np.nan])  # the windows' result; a NaN source loses
+    assert robust.fair_optimum(random_R, warm_R, flown_R, refined).tolist() == [
+        5, 6.5, 7]
 
 
 # turbulence: 196 s of the default suite under load, so behind the slow marker

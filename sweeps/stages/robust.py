@@ -152,8 +152,8 @@ def fair_optimum(random_R: np.ndarray, warm_R: np.ndarray, flown_R: np.ndarray,
     receding windows, where given), and the best flight flown there, so at least
     as good as every pilot flown from that start. An open-loop bound with
     foreknowledge of the air (every gust included)."""
-    fair = np.maximum(np.maximum(random_R, warm_R), flown_R)
-    return fair if refined_R is None else np.maximum(fair, refined_R)
+    fair = np.fmax(np.fmax(random_R, warm_R), flown_R)  # fmax: a NaN source loses
+    return fair if refined_R is None else np.fmax(fair, refined_R)
 
 
 __all__ = ["CONDITIONS", "NAMES", "NOISE_LOW", "TURBULENCE_MODES", "Air",
