@@ -69,7 +69,7 @@ def _condition(run: RunDir, condition, policy, env, table, spec: dict) -> None:
     write_csv(folder / f"{condition.name}.csv", rows, overwrite=True)
     fair = robust.fair_optimum(random_R, warm_R, flown_R, refined_R)
     if not condition.own_optimum:  # the paper's air: its reference bounds it too
-        fair = np.maximum(fair, _references(run.path, "paper")["optimum_R"])
+        fair = np.fmax(fair, _references(run.path, "paper")["optimum_R"])
     write_json(folder / f"{condition.name}.json",
                {"optimum_R": fair.tolist(),
                 "random_R": random_R.tolist(), "warm_R": warm_R.tolist(),

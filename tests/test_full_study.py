@@ -19,6 +19,10 @@ from sweeps.spec import FULL_PRESETS, full_cue_sets
 from sweeps.stages.train import padded_size
 from sweeps.storage.schema import read_summary
 
+#: Under pytest-xdist every test here runs in one worker, so B1's tiny run is
+#: made once.
+pytestmark = pytest.mark.xdist_group("full_tiny")
+
 
 def test_the_91_sets_are_the_singles_pairs_leave_one_outs_and_all():
     sets = [frozenset(s) for s in full_cue_sets()]

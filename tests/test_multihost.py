@@ -24,6 +24,10 @@ import pytest
 from glider_jax.sharding import _interleave_processes
 from sweeps.storage.results import read_csv
 
+#: Under pytest-xdist every test here runs in one worker, so the module's runs
+#: are made once (and, for the two-process runs, never beside each other).
+pytestmark = pytest.mark.xdist_group("multihost")
+
 PAPER = ["paper", "--preset", "tiny"]
 #: Seconds a whole tiny run may take (about 7 minutes on a busy 2-core machine).
 RUN_TIMEOUT = 1800
