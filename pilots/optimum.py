@@ -214,12 +214,13 @@ def surrogate_start(params: EnvParams):
             jnp.zeros((), bool))
 
 
-def surrogate_step(params: EnvParams, n_sub: int, carry, action):
+def surrogate_step(params: EnvParams, n_sub: int, safe, carry, action):
     """One surrogate agent step from ``carry`` (surrogate_start's form): the new
     carry and (reward J/kg, h m, V m/s, alpha rad, dead). A dead flight is held
-    at the start state (no gradient) and scores 0."""
+    at ``safe`` (the start state, computed once by the caller; no gradient) and
+    scores 0."""
     flight, integral, t, dead = carry
-    safe = jax.lax.stop_gradient(start_state(params))
+    safe = jax.lax.stop_gradient(safe)
     flight = jax.tree.map(lambda s, f: jnp.where(dead, s, f), safe, flight)
     flight, integral, r, alt, vel, alpha = _agent_step(
         params, n_sub, flight, integral, t, action)
@@ -230,8 +231,9 @@ def surrogate_step(params: EnvParams, n_sub: int, carry, action):
 
 def _surrogate_rollout(params: EnvParams, actions: jax.Array, n_sub: int):
     """Fly actions (T, 2) in the surrogate; per step (reward, h, V, alpha, dead)."""
-    return jax.lax.scan(partial(surrogate_step, params, n_sub),
-                        surrogate_start(params), actions)[1]
+    carry = surrogate_start(params)
+    return jax.lax.scan(partial(surrogate_step, params, n_sub, carry[0]), carry,
+                        actions)[1]
 
 
 def hard_return(params: EnvParams, reward, alt, vel, alpha, dead):

@@ -77,10 +77,13 @@ class WindowSettings:
 def _carries(params: EnvParams, actions: jax.Array):
     """The surrogate's carry before each step of actions (T, 2), at the env's own
     physics step (stacked over T)."""
-    def body(carry, action):
-        return surrogate_step(params, params.substeps, carry, action)[0], carry
+    start = surrogate_start(params)
 
-    return jax.lax.scan(body, surrogate_start(params), actions)[1]
+    def body(carry, action):
+        step = surrogate_step(params, params.substeps, start[0], carry, action)
+        return step[0], carry
+
+    return jax.lax.scan(body, start, actions)[1]
 
 
 def _window_candidates(params: EnvParams, ws: WindowSettings, actions, carries, t0):
@@ -91,12 +94,13 @@ def _window_candidates(params: EnvParams, ws: WindowSettings, actions, carries, 
     stretch = jax.lax.dynamic_slice(padded, (t0, 0), (n, 2))
     live = t0 + jnp.arange(n) < actions.shape[0]
     carry0 = jax.tree.map(lambda x: x[t0], carries)
+    safe = surrogate_start(params)[0]
     kappa_settings = OptimiseSettings()
 
     def returns(z):
         flown = stretch.at[:ws.steps].set(jnp.tanh(z))
-        outs = jax.lax.scan(partial(surrogate_step, params, params.substeps),
-                            carry0, flown)[1]
+        outs = jax.lax.scan(partial(surrogate_step, params, params.substeps,
+                                    safe), carry0, flown)[1]
         reward = jnp.where(live, outs[0], 0.0)
         return (soft_return(params, kappa_settings, ws.kappa, *outs, live=live),
                 hard_return(params, reward, *outs[1:]))
