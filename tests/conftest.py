@@ -5,7 +5,10 @@ and restored afterwards, so it never leaks into other modules. ``ref`` gives
 reference formulas written here from docs/airframe.md and the paper, independently of
 glider_jax, for tests that must not take their expected values from the code
 under test. ``tiny_run`` is the tiny preset of the study run end to end once per
-session, shared by the sweeps tests (read only).
+session, shared by the sweeps tests (read only); ``paper_tiny_process`` and
+``full_tiny_process`` are the paper's and B1's tiny presets run once per session
+in a subprocess held to two cores (tests/tiny_runs.py), for the slow tests that
+compare other runs with them.
 """
 
 from __future__ import annotations
@@ -113,9 +116,35 @@ def tiny_run(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="session")
+def paper_tiny_process(tmp_path_factory):
+    """The folder of ``glider-sweep paper --preset tiny`` in a subprocess on two
+    cores, once per session (read only)."""
+    from tiny_runs import tiny_run_folder
+
+    return tiny_run_folder("paper", tmp_path_factory.mktemp("paper_tiny"))
+
+
+@pytest.fixture(scope="session")
+def full_tiny_process(tmp_path_factory):
+    """The folder of ``glider-sweep full --preset tiny`` (B1) in a subprocess on
+    two cores, once per session. Only test_full_study's resume test writes to it
+    (its manifest); the others read it."""
+    from tiny_runs import tiny_run_folder
+
+    return tiny_run_folder("full", tmp_path_factory.mktemp("full_tiny"))
+
+
+#: The session's shared runs: every test that reads one shares a worker under
+#: pytest-xdist's ``--dist loadgroup``, so each run is made once.
+SHARED_RUNS = ("tiny_run", "paper_tiny_process", "full_tiny_process")
+
+
 def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist's ``--dist loadgroup`` every test that reads the tiny
-    run shares one worker, so the run is made once, not once per worker."""
+    """Under ``--dist loadgroup``, the tests that read one of SHARED_RUNS (the
+    first they use) share one worker, so it is made once, not once per worker."""
     for item in items:
-        if "tiny_run" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("tiny_run"))
+        used = [name for name in SHARED_RUNS
+                if name in getattr(item, "fixturenames", ())]
+        if used:
+            item.add_marker(pytest.mark.xdist_group(used[0]))

@@ -17,11 +17,7 @@ from sweeps.analysis import combinatorial_figures as figs
 from sweeps.analysis.intervals import probability_best, rank_probabilities
 from sweeps.spec import FULL_PRESETS, full_cue_sets
 from sweeps.stages.train import padded_size
-from sweeps.storage.schema import read_summary
-
-#: Under pytest-xdist every test here runs in one worker, so B1's tiny run is
-#: made once.
-pytestmark = pytest.mark.xdist_group("full_tiny")
+from sweeps.storage.schema import RUN_LOCK, read_summary
 
 
 def test_the_91_sets_are_the_singles_pairs_leave_one_outs_and_all():
@@ -112,12 +108,9 @@ def test_heat_map_cells_match_a_synthetic_results_csv(synthetic_csv, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def full_tiny(tmp_path_factory):
-    from sweeps.cli import main
-
-    out = tmp_path_factory.mktemp("full") / "run"
-    assert main(["full", "--preset", "tiny", "--out", str(out)]) == 0
-    return out
+def full_tiny(full_tiny_process):
+    """B1's tiny preset end to end (conftest's, made once per session)."""
+    return full_tiny_process
 
 
 def _csv_means(path) -> dict[frozenset, float]:
@@ -172,9 +165,11 @@ def test_heat_map_cells_match_results_csv(full_tiny, tmp_path):
 def test_resume_of_a_finished_run_rewrites_nothing(full_tiny):
     from sweeps.cli import main
 
-    def listing():  # the manifest records the devices of every attempt
+    def listing():  # the manifest records the devices of every attempt, and
+        # the lock file names its last holder (this process)
         return sorted((str(p.relative_to(full_tiny)), p.stat().st_mtime_ns)
-                      for p in full_tiny.rglob("*") if p.name != "manifest.json")
+                      for p in full_tiny.rglob("*")
+                      if p.name not in ("manifest.json", RUN_LOCK))
 
     before = listing()
     assert main(["full", "--resume", str(full_tiny)]) == 0

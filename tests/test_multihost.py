@@ -1,9 +1,10 @@
 """Runs over two processes (glider-sweep --distributed) on this machine, with a
-coordinator on 127.0.0.1 (slow): a run finishes with the results of a one-process
-run, a run whose process is killed resumes on both to them, and `evaluate` under
-srun's environment variables (the SLURM detection of jax.distributed) writes what
-a one-process evaluate writes. Each process has one CPU device, so together they
-form the 2-device mesh of the one-process run (held to two cores, hence two
+coordinator on 127.0.0.1 (slow): a run one of whose processes is killed after its
+first chunk (a host lost), resumed on both, finishes with the results of a
+one-process run, and `evaluate` under srun's environment variables (the SLURM
+detection of jax.distributed) writes what a one-process evaluate writes. Each
+process has one CPU device, so together they form the 2-device mesh of the
+one-process run (conftest's ``paper_tiny_process``, held to two cores, hence two
 devices). And (fast) --distributed without its settings stops at once.
 """
 
@@ -20,17 +21,12 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+from tiny_runs import RUN_TIMEOUT, two_cores
 
 from glider_jax.sharding import _interleave_processes
 from sweeps.storage.results import read_csv
 
-#: Under pytest-xdist every test here runs in one worker, so the module's runs
-#: are made once (and, for the two-process runs, never beside each other).
-pytestmark = pytest.mark.xdist_group("multihost")
-
 PAPER = ["paper", "--preset", "tiny"]
-#: Seconds a whole tiny run may take (about 7 minutes on a busy 2-core machine).
-RUN_TIMEOUT = 1800
 
 
 #: Variables by which jax.distributed would detect a cluster manager.
@@ -66,11 +62,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _two_cores() -> None:
-    """In the one-process run's child: hold it to two cores (two CPU devices)."""
-    os.sched_setaffinity(0, sorted(os.sched_getaffinity(0))[:2])
 
 
 ONE_DEVICE = {"XLA_FLAGS": "--xla_force_host_platform_device_count=1"}
@@ -141,42 +132,19 @@ def _same_results(got_path: Path, want_path: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def one_process(tmp_path_factory) -> Path:
+def one_process(paper_tiny_process) -> Path:
     """results.csv of the plain one-process tiny run on two CPU devices."""
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip("the one-process reference run needs two cores")
-    out = tmp_path_factory.mktemp("one") / "run"
-    done = subprocess.run([sys.executable, "-m", "sweeps", *PAPER, "--out", str(out)],
-                          capture_output=True, text=True, timeout=RUN_TIMEOUT,
-                          preexec_fn=_two_cores)
-    assert done.returncode == 0, done.stderr[-3000:]
-    return out / "results.csv"
+    return paper_tiny_process / "results.csv"
 
 
 @pytest.fixture(scope="module")
 def two_processes(tmp_path_factory) -> Path:
-    """The same run over two processes of one device each; its folder."""
+    """The same run over two processes of one device each, process 1 killed once
+    the first chunk's checkpoint is written, then resumed on both; its folder
+    (logs beside it: run.p0.log ... of the first attempt, resume.p0.log ...)."""
     out = tmp_path_factory.mktemp("two") / "run"
-    _run_two(["--out", str(out)], out)
-    return out
-
-
-@pytest.mark.slow
-def test_two_processes_equal_one(two_processes, one_process):
-    _same_results(two_processes / "results.csv", one_process)
-    for name in ("report.md", "agents/agents.json", "trajectories.npz",
-                 "optimum/optimum.csv"):
-        assert (two_processes / name).is_file(), name
-    assert not list(two_processes.glob("**/.*.tmp-*")), "temporary files left"
-    (log0, log1) = (two_processes.with_name(f"run.p{i}.log").read_text()
-                    for i in range(2))
-    assert "done:" in log0 and "elapsed" in log0  # process 0 reports and draws
-    assert "done:" not in log1 and "elapsed" not in log1  # the others keep quiet
-
-
-@pytest.mark.slow
-def test_killed_process_resumes_on_both(two_processes, tmp_path):
-    out = tmp_path / "run"
     first = out / "checkpoints" / "chunk_0000"
     with Processes(["--out", str(out)], out) as run:
         t0 = time.monotonic()
@@ -190,7 +158,21 @@ def test_killed_process_resumes_on_both(two_processes, tmp_path):
         run.kill()
     assert not (out / "results.csv").exists()
     _run_two(["--resume", str(out)], out.with_name("resume"))
-    _same_results(out / "results.csv", two_processes / "results.csv")
+    return out
+
+
+@pytest.mark.slow
+def test_killed_process_resumes_on_both_to_the_one_process_results(
+        two_processes, one_process):
+    _same_results(two_processes / "results.csv", one_process)
+    for name in ("report.md", "agents/agents.json", "trajectories.npz",
+                 "optimum/optimum.csv"):
+        assert (two_processes / name).is_file(), name
+    assert not list(two_processes.glob("**/.*.tmp-*")), "temporary files left"
+    (log0, log1) = (two_processes.with_name(f"resume.p{i}.log").read_text()
+                    for i in range(2))
+    assert "done:" in log0 and "elapsed" in log0  # process 0 reports and draws
+    assert "done:" not in log1 and "elapsed" not in log1  # the others keep quiet
 
 
 @pytest.mark.slow
@@ -199,7 +181,7 @@ def test_evaluate_under_srun_variables(two_processes, tmp_path):
     one = tmp_path / "one.csv"
     subprocess.run([sys.executable, "-m", "sweeps", "evaluate", str(two_processes),
                     "--out", str(one)], check=True, capture_output=True,
-                   timeout=RUN_TIMEOUT, preexec_fn=_two_cores)
+                   timeout=RUN_TIMEOUT, preexec_fn=two_cores)
     two, port = tmp_path / "two.csv", _free_port()
 
     def srun_env(i: int) -> dict[str, str]:

@@ -12,14 +12,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tiny_runs import SWEEP, sweep_on_two_cores, two_cores
 
 from sweeps.spec import preset
 from sweeps.storage.results import read_csv
 
 pytestmark = pytest.mark.slow
-
-SWEEP = [sys.executable, "-m", "sweeps", "paper", "--preset", "tiny"]
-
 
 def _wait_for(path: Path, proc: subprocess.Popen, timeout: float = 900) -> None:
     t0 = time.monotonic()
@@ -29,25 +27,38 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout: float = 900) -> None:
         time.sleep(0.2)
 
 
-@pytest.mark.parametrize("command", ["paper", "full"])
-def test_killed_run_resumes_to_the_same_results(tmp_path, command):
-    """paper and full (B1) alike: killed after the first checkpoint, resumed."""
-    whole, killed = tmp_path / "whole", tmp_path / "killed"
-    sweep = [*SWEEP[:3], command, *SWEEP[4:]]
-    subprocess.run([*sweep, "--out", str(whole)], check=True, capture_output=True)
-    proc = subprocess.Popen([*sweep, "--out", str(killed)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def _killed_then_resumed(command: str, killed: Path) -> list[dict]:
+    """``glider-sweep COMMAND --preset tiny`` on two cores, killed after the first
+    checkpoint (no clean-up: a real kill between chunks), resumed; its rows."""
+    proc = subprocess.Popen([*SWEEP, command, "--preset", "tiny", "--out",
+                             str(killed)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, preexec_fn=two_cores)
     _wait_for(killed / "checkpoints" / "chunk_0000", proc)
-    proc.send_signal(signal.SIGKILL)  # no clean-up: a real kill between chunks
+    proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (killed / "results.csv").exists()
-    again = subprocess.run([*SWEEP[:3], command, "--resume", str(killed)],
-                           capture_output=True, text=True)
-    assert again.returncode == 0, again.stderr[-2000:]
-    got = read_csv(killed / "results.csv")
+    sweep_on_two_cores([command, "--resume", str(killed)])
+    return read_csv(killed / "results.csv")
+
+
+def _same_agents_and_returns(got: list[dict], whole: Path) -> None:
     want = read_csv(whole / "results.csv")
     assert [r["R"] for r in got] == [r["R"] for r in want]
     assert [r["cues_live"] for r in got] == [r["cues_live"] for r in want]
+
+
+def test_killed_paper_run_resumes_to_the_same_results(tmp_path,
+                                                      paper_tiny_process):
+    """The paper's study, killed after the first checkpoint and resumed, ends
+    with the results of the same run uninterrupted (conftest's, on two cores)."""
+    got = _killed_then_resumed("paper", tmp_path / "killed")
+    _same_agents_and_returns(got, paper_tiny_process)
+
+
+def test_killed_full_run_resumes_to_the_same_results(tmp_path, full_tiny_process):
+    """B1 (glider-sweep full) alike."""
+    got = _killed_then_resumed("full", tmp_path / "killed")
+    _same_agents_and_returns(got, full_tiny_process)
 
 
 TRAIN_SCRIPT = """
