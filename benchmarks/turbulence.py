@@ -6,7 +6,9 @@ Two tables, each a median of --repeats timings after a warm-up:
 2. Flights: vmap(SoaringEnv.step_env) under lax.scan for --steps agent steps of
    --gliders gliders, in the paper's Gaussian (the peer) and in the Gaussian plus
    light von Karman turbulence of 32 to 256 modes (the field is evaluated at the
-   CG and both wingtips in each of the 200 RK4 stages of an agent step).
+   CG and both wingtips in each of the 200 RK4 stages of an agent step), and the
+   same with the air read once per RK4 step (EnvParams.sampled_air: 51 reads
+   an agent step; the training of the real-air preset).
 
     python benchmarks/turbulence.py
     python benchmarks/turbulence.py --gliders 256 --steps 20 --modes 64 256
@@ -47,13 +49,14 @@ def trig_table(repeats: int) -> None:
     print(f"\nlargest difference of the sums: {diff:.2e}\n")
 
 
-def flight(field_of_key, gliders: int, steps: int):
+def flight(field_of_key, gliders: int, steps: int, sampled_air: bool = False):
     from glider_jax import SoaringEnv, make_env_params
 
     env = SoaringEnv()
 
     def one(key):
-        params = make_env_params().replace(updraft=field_of_key(key))
+        params = make_env_params().replace(updraft=field_of_key(key),
+                                           sampled_air=sampled_air)
         _, s = env.reset(key, params)
 
         def body(s, _):
@@ -69,16 +72,17 @@ def flight(field_of_key, gliders: int, steps: int):
 def flight_table(args) -> None:
     from glider_jax import GaussianUpdraft, von_karman_turbulence
 
-    cases = [("Gaussian (peer)", lambda k: GaussianUpdraft())] + [
-        (f"+ turbulence, {m} modes",
-         lambda k, m=m: von_karman_turbulence(k, GaussianUpdraft(), n_modes=m))
-        for m in args.modes]
+    cases = [("Gaussian (peer)", lambda k: GaussianUpdraft(), False)] + [
+        (f"+ turbulence, {m} modes{', air once per RK4 step' if sampled else ''}",
+         lambda k, m=m: von_karman_turbulence(k, GaussianUpdraft(), n_modes=m),
+         sampled)
+        for m in args.modes for sampled in (False, True)]
     print(f"| {args.gliders} gliders x {args.steps} s | median s | glider-s per s "
           "| vs the Gaussian |")
     print("|---|---:|---:|---:|")
     base = None
-    for name, field in cases:
-        fn, keys = flight(field, args.gliders, args.steps)
+    for name, field, sampled in cases:
+        fn, keys = flight(field, args.gliders, args.steps, sampled)
         t = median_seconds(fn, (keys,), args.repeats)
         base = t if base is None else base
         print(f"| {name} | {t:.3f} | {args.gliders * args.steps / t:,.0f} | "

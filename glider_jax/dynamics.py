@@ -117,10 +117,22 @@ def wingtip_updraft_difference(
         af, field, c_nb, *_unstack3(state.pos_ned), t)
 
 
-def air_relative_velocity_components(field, c_nb, y, t):
-    """(u, v, w) air-relative in body axes from the 12-tuple state and C_nb tuples."""
-    wind_body = rotate_transpose_components(c_nb, *_wind_components(field, *y[POS], t))
+def air_relative_velocity_components(field, c_nb, y, t, wind_ned=None):
+    """(u, v, w) air-relative in body axes from the 12-tuple state and C_nb tuples
+    (the wind at the CG, a NED 3-tuple in m/s, read from ``field`` unless given)."""
+    if wind_ned is None:
+        wind_ned = _wind_components(field, *y[POS], t)
+    wind_body = rotate_transpose_components(c_nb, *wind_ned)
     return y[3] - wind_body[0], y[4] - wind_body[1], y[5] - wind_body[2]
+
+
+def air_at_cg_and_wingtips(af: Airframe, field, y, t):
+    """(wind north, east, down at the CG, m/s; tau, m/s) of ``field`` for the
+    12-tuple state ``y`` at time t: what one evaluation of the derivative reads
+    of the air."""
+    c_nb = dcm_from_trig(euler_trig(*y[EULER]))
+    tau = wingtip_updraft_difference_components(af, field, c_nb, *y[POS], t)
+    return (*_wind_components(field, *y[POS], t), tau)
 
 
 def air_relative_velocity(field, state: FlightState, t: jax.Array) -> jax.Array:
@@ -131,14 +143,17 @@ def air_relative_velocity(field, state: FlightState, t: jax.Array) -> jax.Array:
 
 
 def flight_derivative_components(af: Airframe, field, y, surfaces, t, trig=None,
-                                 vel_air=None, air=None, c_nb=None, boundary=None):
+                                 vel_air=None, air=None, c_nb=None, boundary=None,
+                                 tau=None):
     """Component form of ``flight_derivative``: (12-tuple derivative, air, force).
 
     ``y`` is the 12-tuple state, ``surfaces`` = (de, da, dr); ``euler_trig``, C_nb
-    (``dcm_from_trig``), the air-relative velocity and the air data (airspeed,
-    alpha, beta) may be passed when the caller has them already. ``air`` and
-    ``force`` are 3-tuples. ``boundary``, if given, is applied to the force and
-    moment tuples (see ``closed_loop``: an exact no-op that steers XLA's fusion).
+    (``dcm_from_trig``), the air-relative velocity, the air data (airspeed,
+    alpha, beta) and the wingtip updraft difference ``tau`` (m/s) may be passed
+    when the caller has them already (``field`` is then not read for them).
+    ``air`` and ``force`` are 3-tuples. ``boundary``, if given, is applied to the
+    force and moment tuples (see ``closed_loop``: an exact no-op that steers
+    XLA's fusion).
     """
     if trig is None:
         trig = euler_trig(*y[EULER])
@@ -148,8 +163,9 @@ def flight_derivative_components(af: Airframe, field, y, surfaces, t, trig=None,
         vel_air = air_relative_velocity_components(field, c_nb, y, t)
     if air is None:
         air = air_data_components(*vel_air)
-    gust_p = wingtip_updraft_difference_components(af, field, c_nb, *y[POS], t
-                                                   ) / af.span
+    if tau is None:
+        tau = wingtip_updraft_difference_components(af, field, c_nb, *y[POS], t)
+    gust_p = tau / af.span
     force, moment = aero_force_moment_components(af, air, y[RATES], gust_p, surfaces)
     if boundary is not None:
         force, moment = boundary(force), boundary(moment)

@@ -328,6 +328,7 @@ class SoaringEnv:
             params.airframe, params.updraft, state.flight, state.integral, t0,
             setpoints, dt=params.agent_step_s / params.substeps,
             substeps=params.substeps, remat=params.remat,
+            sampled_air=params.sampled_air,
         )
         new_state = EnvState(flight=flight, integral=integral, step=state.step + 1,
                              cue_noise=next_cue_noise(params, state.cue_noise, key))

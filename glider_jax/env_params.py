@@ -50,6 +50,11 @@ class EnvParams:
     gradients through a flight keep one state per RK4 step instead of every
     intermediate; the values are the same either way (closed_loop's
     hold_setpoints). For learners that differentiate the env (SHAC).
+    sampled_air (static): read the air once per RK4 step and take it linear in
+    time between the samples (closed_loop's hold_setpoints) instead of at every
+    RK4 stage: about 4 times fewer evaluations of the field, second order in the
+    RK4 step for the air's part. For training in air whose evaluation dominates
+    a step (turbulence); False (the default) is the paper's integration.
     """
 
     airframe: Airframe = Airframe()
@@ -79,6 +84,7 @@ class EnvParams:
                                          default=DEFAULT_PHYSICS_STEP)
     episode_steps: int = struct.field(pytree_node=False, default=100)
     remat: bool = struct.field(pytree_node=False, default=False)
+    sampled_air: bool = struct.field(pytree_node=False, default=False)
 
     @property
     def substeps(self) -> int:
@@ -106,9 +112,10 @@ class EnvParams:
         check_range("EnvParams.cue_lag_s", self.cue_lag_s, low=0.0, high=100.0)
         self._validate_envelope()
         self._validate_timing()
-        if not isinstance(self.remat, bool):
-            raise ValueError(f"EnvParams.remat = {self.remat!r} is invalid; "
-                             "allowed: True or False")
+        for name in ("remat", "sampled_air"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"EnvParams.{name} = {getattr(self, name)!r} is "
+                                 "invalid; allowed: True or False")
         return self
 
     def _validate_envelope(self) -> None:

@@ -103,7 +103,9 @@ REAL_AIR_RAMP_FRACTION = 4 / 7
 #: bands 32 keep a glide's mean std of a_w within 10 % of 2,048 modes' (-5 %;
 #: 8 modes gave -18 %, 16 -12 %: docs/conventions.md, Turbulence). The modes are
 #: most of a turbulent flight's cost: 64 gliders x 20 s took 3.1x the Gaussian's
-#: time with 8 modes and 12.7x with 32 (benchmarks/turbulence.py, one run).
+#: time with 8 modes and 12.7x with 32 (benchmarks/turbulence.py, one run), which
+#: the real-air preset's training cuts about fourfold by reading the air once per
+#: RK4 step (StudySpec.sampled_air).
 REAL_AIR_MODES = 32
 
 
@@ -146,10 +148,12 @@ def training_env(spec: StudySpec):
 
 def train_params(spec: StudySpec, agent: AgentSpec):
     """EnvParams of an agent's training episodes (its start, cues, heading
-    spread; for SHAC, which differentiates them, each RK4 step checkpointed)."""
+    spread; for SHAC, which differentiates them, each RK4 step checkpointed;
+    the air read once per RK4 step if the spec says so, StudySpec.sampled_air)."""
     spread = spec.train_heading_spread_deg * np.pi / 180.0
     return eval_params(agent.train_start, agent.cues).replace(
-        start_heading_spread=spread, remat=spec.learner == "shac").validate()
+        start_heading_spread=spread, remat=spec.learner == "shac",
+        sampled_air=spec.sampled_air).validate()
 
 
 def learner_preset(learner: str, air: str | None) -> StudySpec:

@@ -312,6 +312,12 @@ class StudySpec:
         "mlp", added_in=5, before="mlp", option="--actor", choices=ACTORS,
         commands=("paper", "train"), help="TD3's actor: 'mlp' (frame stacking) or "
         "'gru' (a GRU over the --memory-frames frames, oldest first, then the MLP)")
+    #: Training episodes read the air once per RK4 step, linear in time between
+    #: the samples (glider_jax EnvParams.sampled_air), not at every RK4 stage:
+    #: about 3 times the rate in turbulence of 32 modes, millimetres of error
+    #: over 10 s (tests/test_sampled_air.py). Validation and evaluation read
+    #: every stage. The real-air preset's; older runs read every stage.
+    sampled_air: bool = declare(False, added_in=6, before=False)
 
     def __post_init__(self):
         spread = self.train_heading_spread_deg
@@ -395,7 +401,7 @@ PRESETS: dict[str, StudySpec] = {
     # snapshot kept.
     "real-air": dataclasses.replace(
         StudySpec(), preset="real-air", air="real", s0_seeds=7, s4_seeds=3,
-        snapshot="last"),
+        snapshot="last", sampled_air=True),
     # For the end-to-end tests: a handful of agents, a few chunks.
     "tiny": dataclasses.replace(
         StudySpec(), preset="tiny", total_steps=600, s0_seeds=2, s4_seeds=2,

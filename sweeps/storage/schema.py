@@ -52,8 +52,9 @@ from sweeps.storage.results import to_json, write_npz
 #: records; 3: StudySpec.snapshot; 4: TD3Config.history_frames (the policy's
 #: window, kept by the learner; older runs kept the same window in CueMemory
 #: around the env, StudySpec.memory_frames frames without the last action); 5:
-#: StudySpec.actor and TD3Config.actor, actor_gru_width (older runs: the MLP).
-SCHEMA_VERSION = 5
+#: StudySpec.actor and TD3Config.actor, actor_gru_width (older runs: the MLP);
+#: 6: StudySpec.sampled_air (older runs read the air at every RK4 stage).
+SCHEMA_VERSION = 6
 
 MANIFEST = "manifest.json"
 AGENTS = "agents"
