@@ -81,7 +81,17 @@ def _train(devices: int, out: Path) -> int:
     return int(done.stdout.strip().splitlines()[-1])
 
 
-def test_sharded_training_equals_unsharded(tmp_path):
+@pytest.fixture(scope="module")
+def single(tmp_path_factory):
+    """The tiny preset's first chunk on one device: the reference of both
+    sharded runs below (which share a worker, so it is made once)."""
+    out = tmp_path_factory.mktemp("single") / "single.npz"
+    assert _train(1, out) == 1
+    return np.load(out)
+
+
+@pytest.mark.xdist_group("sharded_training")
+def test_sharded_training_equals_unsharded(tmp_path, single):
     """Same agents on 3 devices (2 per shard of the tiny preset's 6) and on 1,
     through the first chunk. Not bitwise: XLA vectorises a 2-agent shard and a
     6-agent batch differently, and float32 rounding differences then grow
@@ -89,23 +99,20 @@ def test_sharded_training_equals_unsharded(tmp_path):
     float32-level tolerance."""
     assert len(preset("tiny").agents()) == 6
     assert _train(3, tmp_path / "sharded.npz") == 3
-    assert _train(1, tmp_path / "single.npz") == 1
-    sharded, single = np.load(tmp_path / "sharded.npz"), np.load(tmp_path /
-                                                               "single.npz")
+    sharded = np.load(tmp_path / "sharded.npz")
     assert sharded.files == single.files
     for name in sharded.files:
         np.testing.assert_allclose(sharded[name], single[name], rtol=1e-4,
                                    atol=1e-5)
 
 
-def test_padded_batch_trains_the_real_agents_as_unpadded(tmp_path):
+@pytest.mark.xdist_group("sharded_training")
+def test_padded_batch_trains_the_real_agents_as_unpadded(tmp_path, single):
     """The tiny preset's 6 agents on 4 devices: padded to 8 (stages.train.
     padded_size), 2 per device; its 6 real agents match the 1-device run's as
     the 3-device run does."""
     assert _train(4, tmp_path / "padded.npz") == 4
-    assert _train(1, tmp_path / "single.npz") == 1
-    padded, single = np.load(tmp_path / "padded.npz"), np.load(tmp_path /
-                                                             "single.npz")
+    padded = np.load(tmp_path / "padded.npz")
     for name in single.files:
         assert padded[name].shape == single[name].shape
         assert padded[name].shape[0] == 6
