@@ -17,14 +17,16 @@ from sweeps.spec import PRESETS, StudySpec
 
 
 def test_the_real_air_preset_is_the_paper_study_in_real_air():
-    """Only the air, the snapshot rule and the seeds differ from the paper
-    preset: the same starts, budget and learner (an update each step included),
-    and the paper's first 88 agents (7 S0 seeds, 3 per S4 combination and start)."""
+    """Only the air (and that training reads it once per RK4 step), the snapshot
+    rule and the seeds differ from the paper preset: the same starts, budget and
+    learner (an update each step included), and the paper's first 88 agents (7 S0
+    seeds, 3 per S4 combination and start)."""
     paper, real = PRESETS["paper"].to_dict(), PRESETS["real-air"].to_dict()
     differ = {k for k in paper if paper[k] != real[k]}
-    assert differ == {"preset", "air", "snapshot", "s0_seeds", "s4_seeds"}
-    assert (real["air"], real["update_every"], real["snapshot"]) == ("real", 1,
-                                                                      "last")
+    assert differ == {"preset", "air", "sampled_air", "snapshot", "s0_seeds",
+                      "s4_seeds"}
+    assert (real["air"], real["update_every"], real["snapshot"],
+            real["sampled_air"]) == ("real", 1, "last", True)
     assert len(PRESETS["real-air"].agents()) == 88
 
 
