@@ -24,14 +24,18 @@ ENV = SoaringEnv()
 SETPOINTS = jnp.array([0.2, 0.5])
 
 
-def _flights(keys, sampled: bool, physics_step: float, seconds: int):
+def _flights(keys, sampled: bool, physics_step: float = DEFAULT_PHYSICS_STEP,
+             seconds: int = 10, turbulent: bool = True):
     """(final NED positions (n, 3) m, R (n,) J/kg) of one turning flight per key,
-    each in its own light-turbulence field, in float64."""
+    each in its own light-turbulence field (else the paper's air), in the dtype
+    the test runs in (float64 under ``x64``)."""
 
     def one(key):
-        field = von_karman_turbulence(key, GaussianUpdraft(), n_modes=32)
-        params = make_env_params().replace(updraft=field, sampled_air=sampled,
+        params = make_env_params().replace(sampled_air=sampled,
                                            physics_step_s=physics_step)
+        if turbulent:
+            params = params.replace(updraft=von_karman_turbulence(
+                key, GaussianUpdraft(), n_modes=32))
         _, state = ENV.reset(key, params)
 
         def body(s, _):
@@ -91,18 +95,7 @@ def test_sampled_air_flies_the_papers_air_as_every_stage_does():
     keys = jax.random.split(jax.random.PRNGKey(5), 4)
 
     def fly(sampled):
-        params = make_env_params().replace(sampled_air=sampled)
-
-        def one(key):
-            _, s = ENV.reset(key, params)
-
-            def body(s, _):
-                _, s, r, *_ = ENV.step_env(None, s, SETPOINTS, params)
-                return s, r
-
-            return jax.lax.scan(body, s, None, length=30)[1].sum()
-
-        return np.asarray(jax.jit(jax.vmap(one))(keys))
+        return np.asarray(_flights(keys, sampled, seconds=30, turbulent=False)[1])
 
     exact, sampled = fly(False), fly(True)
     # a 50 m Gaussian changes little over a 0.2 m step: within 0.1 J/kg of R
