@@ -284,7 +284,10 @@ class StudySpec:
     #: spread evenly over the drawn range (sweeps.stages.select). With 16 the
     #: snapshots' validation R follows their eight-start R more closely than with
     #: 8 (docs/study.md, Snapshot and seed selection).
-    validation_headings: int = declare(16, added_in=2, before=8)
+    validation_headings: int = declare(
+        16, added_in=2, before=8,
+        help="validation flights per agent, its headings spread evenly over the "
+             "training range; the kept snapshot is the one that flies them best")
     #: The learner (LEARNERS): "td3" (agents.TD3Config, the study's) or "shac"
     #: (agents.SHACConfig: short-horizon actor-critic through the simulator's
     #: gradients, sweeps.recipe.shac_config).

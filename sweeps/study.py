@@ -42,6 +42,7 @@ from sweeps.storage.schema import (
     AGENTS,
     OPTIMUM,
     OPTIMUM_CSV,
+    REPORT_STAGE,
     RESULTS_CSV,
     RESULTS_JSON,
     TRAJECTORIES,
@@ -77,7 +78,7 @@ def study_stages(run: RunDir, spec: StudySpec, on_chunk, evaluate, draw,
             ("optimum", lambda: optimum_stage(run, spec)),
             ("figures", lambda: is_main() and draw(Path(run.path))),
             *extra,
-            ("report", lambda: is_main() and write_report(Path(run.path)))]
+            (REPORT_STAGE, lambda: is_main() and write_report(Path(run.path)))]
 
 
 def run_stages(run: RunDir, stages: list[Stage]) -> None:

@@ -4,6 +4,7 @@ tables with 95 % bootstrap intervals (analysis.combinatorial)."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -13,10 +14,11 @@ from glider_jax import CUE_NAMES
 from sweeps.analysis import combinatorial_figures as figs
 from sweeps.analysis import paper_numbers as paper
 from sweeps.analysis.combinatorial import set_label
+from sweeps.analysis.combinatorial_beside import beside_lines
 from sweeps.analysis.provenance import provenance_lines
 from sweeps.analysis.report import STAGE_ORDER, _stage_times, seconds
 from sweeps.storage.atomic import atomic_write_text
-from sweeps.storage.schema import REPORT, Manifest, read_summary
+from sweeps.storage.schema import BESIDE, REPORT, Manifest, read_summary
 
 
 def _interval(r: dict) -> str:
@@ -111,7 +113,7 @@ def _memory(frames: int) -> str:
 
 def _throughput(manifest: Manifest, spec: dict, n_agents: int) -> list[str]:
     times = manifest.stage_seconds
-    lines = _stage_times(times)
+    lines = _stage_times(times, manifest.stage_peak_memory_mib)
     if "train" in times:
         rate = n_agents * spec["total_steps"] / times["train"]
         total = sum(v for k, v in times.items() if k in STAGE_ORDER
@@ -131,6 +133,14 @@ def _preview(spec: dict) -> list[str]:
     return [f"**A preview** ({spec['preset']}): the whole pipeline at a small budget"
             " (fewer agents and steps than the full preset); its rankings and "
             "intervals show the outputs' shape, not the study's answer.", ""]
+
+
+def _beside(run_path: Path, s: dict, spec: dict) -> list[str]:
+    """The earlier B1 this one is put beside (beside.json), where given."""
+    if not (run_path / BESIDE).is_file():
+        return []
+    beside = json.loads((run_path / BESIDE).read_text())
+    return ["## Beside the earlier B1", "", *beside_lines(s, spec, beside), ""]
 
 
 def write_report(run_path: Path, out: Path | None = None) -> Path:
@@ -168,7 +178,8 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
         f"- figures/{figs.GAINS}: what each cue adds to each other",
         f"- figures/{figs.LEAVE_ONE_OUT}: leave-one-out with intervals",
         f"- figures/{figs.TOP}: the top {figs.TOP_N} with intervals", "",
-        "## Time", "", *_throughput(manifest, spec, n_agents), ""]
+        "## Time", "", *_throughput(manifest, spec, n_agents), "",
+        *_beside(run_path, s, spec)]
     path = out or run_path / REPORT
     atomic_write_text(path, "\n".join(lines))
     return path

@@ -66,14 +66,20 @@ def seconds(s: float) -> str:
     return f"{s:.0f} s ({s / 60:.1f} min)"
 
 
-def _stage_times(times: dict) -> list[str]:
+def _stage_times(times: dict, peaks: dict | None = None) -> list[str]:
+    """The stages' wall times and, where recorded (``peaks``, MiB), the peak
+    resident memory of the process that finished each."""
     names = [n for n in STAGE_ORDER if n in times] + sorted(set(times) -
                                                            set(STAGE_ORDER))
-    lines = ["| stage | wall time |", "|---|---:|"]
+    peaks = peaks or {}
+    lines = ["| stage | wall time | peak memory (process, since its start) |",
+             "|---|---:|---:|"]
     for n in names:
         what = ("train, its first chunk (incl. compile)"
                 if n == "train_first_chunk_incl_compile" else n)
-        lines.append(f"| {what} | {seconds(times[n])} |")
+        peak = (f"{peaks[n] / 1024:.1f} GiB" if n in peaks
+                else "-" if peaks else "not recorded")
+        lines.append(f"| {what} | {seconds(times[n])} | {peak} |")
     return lines
 
 
@@ -393,7 +399,8 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
         f"# Study report ({manifest.spec['preset']} preset)", "",
         *_preview(manifest.spec),
         *provenance_lines(manifest), "",
-        *_stage_times(manifest.stage_seconds), "",
+        *_stage_times(manifest.stage_seconds, manifest.stage_peak_memory_mib),
+        "",
         "## Protocol", "", _protocol(manifest.spec), "",
         "## Frames", "", paper.FRAME_NOTE, "",
         *_masking_section(summary, "s1_missing"), *_seed_spread(summary), "",

@@ -89,7 +89,8 @@ COMMANDS: tuple[Command, ...] = (
         "results.csv, figures/ (pair heat map, leave-one-out, top 15, what each cue "
         "adds) and report.md with bootstrap intervals. docs/study.md, B1.",
         (options.preset_of(options.spec.FULL_PRESETS),
-         options.where("runs/full-YYYYmmdd-HHMMSS"), options.nonfinite),
+         options.where("runs/full-YYYYmmdd-HHMMSS"), options.full_beside,
+         options.nonfinite),
         "sweeps.cli.full:cmd_full"),
     Command(
         "evaluate", "batch-evaluate saved agents",

@@ -22,6 +22,13 @@ def default_out(name: str) -> Path:
     return Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
+def portable(path: Path) -> str:
+    """``path`` as a manifest keeps it: relative to the working folder where
+    it lies inside it (no machine path in a committed run), else absolute."""
+    full, here = path.resolve(), Path.cwd().resolve()
+    return str(full.relative_to(here)) if full.is_relative_to(here) else str(full)
+
+
 def open_run(args: argparse.Namespace, command: str, spec: dict,
              name: str) -> RunDir:
     """--resume DIR's folder, else a new one at --out (or default_out(name)),

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
 
+from sweeps.analysis.combinatorial_beside import beside_record
 from sweeps.cli import folder
+from sweeps.distributed import is_main
 from sweeps.errors import UsageError
 from sweeps.spec import FULL_PRESETS, StudySpec, preset
+from sweeps.storage.results import write_json
 from sweeps.storage.rundir import MANIFEST, RunDir
-from sweeps.storage.schema import RESULTS_CSV
+from sweeps.storage.schema import BESIDE, REPORT_STAGE, RESULTS_CSV, SUMMARY
 
 COMMAND = "full"
 
@@ -36,12 +41,42 @@ def full_spec(args: argparse.Namespace) -> StudySpec:
         raise UsageError(f"{args.resume / MANIFEST}: {err}") from err
 
 
+def _beside(path: Path) -> dict:
+    """--beside's record (beside.json), checked before anything is written: a
+    finished B1 folder."""
+    try:
+        manifest = RunDir.read_manifest(path)
+    except UsageError as err:
+        raise UsageError(f"--beside {path}: {err}") from err
+    if manifest.command != COMMAND or not (path / SUMMARY).is_file():
+        why = (f"it was made by {manifest.command!r}" if manifest.command != COMMAND
+               else f"it has no {SUMMARY} yet")
+        raise UsageError(f"--beside {path}: {why}; allowed: a finished B1 folder "
+                         "(glider-sweep full)")
+    return beside_record(folder.portable(path), manifest.git_revision,
+                         manifest.spec, json.loads((path / SUMMARY).read_text()))
+
+
+def _keep_beside(run: RunDir, beside: dict) -> None:
+    """beside.json and the manifest's built_on; a finished report is redrawn."""
+    run.manifest.built_on["beside"] = beside["folder"]
+    if REPORT_STAGE in run.manifest.stages_done:
+        run.manifest.stages_done.remove(REPORT_STAGE)
+    if is_main():
+        write_json(run.path / BESIDE, beside)
+    run.save()
+
+
 def cmd_full(args: argparse.Namespace) -> None:
-    """Run B1 into a new folder (--out) or continue one (--resume)."""
+    """Run B1 into a new folder (--out) or continue one (--resume), beside an
+    earlier one (--beside)."""
     from sweeps.full_study import run_full
 
     spec = full_spec(args)
+    beside = None if args.beside is None else _beside(args.beside)
     run = folder.open_run(args, COMMAND, spec.to_dict(), spec.preset)
+    if beside is not None:
+        _keep_beside(run, beside)
     folder.announce(run)
     run_full(run, spec)
     folder.finish(run, RESULTS_CSV, args.allow_nonfinite)

@@ -107,6 +107,21 @@ def nonfinite(parser: argparse.ArgumentParser) -> None:
                              "(default: False)")
 
 
+def full_beside(parser: argparse.ArgumentParser) -> None:
+    """--beside DIR for B1: an earlier, finished B1 folder the report puts this
+    one beside (given on a resume, it redraws the report)."""
+    _beside(parser, "an earlier, finished B1 folder (e.g. an older docs/full-run): "
+                    "the report lists the settings that differ and every set's "
+                    "rank and mean R then and now, its best five first; with "
+                    "--resume of a finished run it redraws the report only")
+
+
+def _beside(parser: argparse.ArgumentParser, what: str) -> None:
+    """--beside DIR, an earlier folder the report compares with (``what``)."""
+    parser.add_argument("--beside", type=Path, default=None, metavar="DIR",
+                        help=what + " (default: none)")
+
+
 def preset_of(presets: dict[str, spec.StudySpec]) -> OptionGroup:
     """--preset, one of ``presets`` (PRESETS or FULL_PRESETS; the first is the
     default, as sweeps.spec.preset takes it)."""
@@ -246,11 +261,9 @@ def robust_options(parser: argparse.ArgumentParser) -> None:
                              "optimising again (default: none, optimise); a folder"
                              " with conditions/ or with optimum.csv (a committed "
                              "run)")
-    parser.add_argument("--beside", type=Path, default=None, metavar="DIR",
-                        help="an earlier robust folder of other agents in the same "
-                             "conditions and seed (e.g. docs/robust-run): the report "
-                             "puts these agents beside those, R / B2 and ranks "
-                             "(default: none)")
+    _beside(parser, "an earlier robust folder of other agents in the same "
+                    "conditions and seed (e.g. docs/robust-run): the report puts "
+                    "these agents beside those, R / B2 and ranks")
     parser.add_argument("--refine-windows", type=integer_in(0, REFINE_WINDOWS_MAX),
                         default=10, metavar="N",
                         help="refine the warm-started B2 in receding windows of N "

@@ -40,13 +40,6 @@ def parse_conditions(text: str) -> tuple[str, ...]:
     return ("paper",) + tuple(n for n in names if n != "paper")
 
 
-def _portable(path: Path) -> str:
-    """``path`` as the manifest keeps it: relative to the working folder where
-    it lies inside it (no machine path in a committed run), else absolute."""
-    full, here = path.resolve(), Path.cwd().resolve()
-    return str(full.relative_to(here)) if full.is_relative_to(here) else str(full)
-
-
 def cmd_robust(args: argparse.Namespace) -> None:
     """Fly every condition into a new folder (--out) or continue one (--resume)."""
     if args.resume is not None:
@@ -62,7 +55,7 @@ def cmd_robust(args: argparse.Namespace) -> None:
         own = [n for n in (args.own_optimum or "").split(",") if n.strip()]
         if own:
             parse_conditions(",".join(own))  # refuses unknown names
-        spec = {"preset": COMMAND, "run": _portable(args.run),
+        spec = {"preset": COMMAND, "run": folder.portable(args.run),
                 "conditions": list(parse_conditions(args.conditions)),
                 "own_optimum": [n.strip() for n in own],
                 "restarts": args.restarts, "iterations": args.iterations,
@@ -71,7 +64,7 @@ def cmd_robust(args: argparse.Namespace) -> None:
                 "air_versions": {c.name: c.air_version for c in robust.CONDITIONS
                                  if c.name in parse_conditions(args.conditions)},
                 "optimum_from": (None if args.optimum_from is None
-                                 else _portable(args.optimum_from))}
+                                 else folder.portable(args.optimum_from))}
         if spec["optimum_from"] is not None:
             _check_optimum_from(Path(spec["optimum_from"]),
                                 [n for n in spec["conditions"] if n not in own])

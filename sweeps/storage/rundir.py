@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
+import resource
 import subprocess
 import sys
 import time
@@ -121,6 +122,13 @@ def code_revision() -> str:
     return git_revision() + ("+dirty" if git_dirty() else "")
 
 
+def peak_memory_mib() -> float:
+    """This process's peak resident memory since it started (MiB; Linux reports
+    ru_maxrss in KiB, macOS in bytes)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 2**20 if sys.platform == "darwin" else peak / 2**10
+
+
 def versions() -> dict[str, str]:
     """Versions of Python and of the libraries the results depend on."""
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
@@ -224,13 +232,17 @@ class RunDir:
         return stage in self.manifest.stages_done
 
     def finish(self, stage: str, seconds: float) -> None:
-        """Record a finished stage, the wall time it took (s) and the commit
-        that ran it."""
+        """Record a finished stage, the wall time it took (s), the commit that
+        ran it and the peak memory of the process that finished it (MiB, its
+        peak since it started, so at least the stage's; the larger where a
+        resumed stage is recorded again)."""
         times = self.manifest.stage_seconds
         times[stage] = times.get(stage, 0.0) + seconds
         if stage not in self.manifest.stages_done:
             self.manifest.stages_done.append(stage)
         self.manifest.stage_commits[stage] = code_revision()
+        peaks = self.manifest.stage_peak_memory_mib
+        peaks[stage] = max(peaks.get(stage, 0.0), round(peak_memory_mib(), 1))
         self.save()
 
     def add_time(self, stage: str, seconds: float) -> None:

@@ -75,6 +75,8 @@ TRAIN_METRICS = "train_metrics"
 ROBUST_FIGURE = "robust.png"
 FIGURES = "figures"
 REPORT = "report.md"
+#: The stage that writes it (redrawn when a resumed B1 gets --beside).
+REPORT_STAGE = "report"
 NOTES = "notes.md"
 #: A robust folder's copy of the folder it is put beside (glider-sweep robust
 #: --beside): {"folder", "agents", "summary"}.
@@ -161,7 +163,9 @@ class Manifest:
     devices it computed on (None: it computed nothing, or schema 1);
     ``allow_dirty``: the command was given --allow-dirty on a dirty tree, and
     ``dirty_diff_sha256`` is the hash of the uncommitted changes it ran with
-    (sweeps.storage.rundir.provenance).
+    (sweeps.storage.rundir.provenance); ``stage_peak_memory_mib``: per finished
+    stage the peak resident memory (MiB) of the process that finished it, since
+    that process started (empty: the code that ran it recorded none).
     """
 
     command: str
@@ -178,6 +182,7 @@ class Manifest:
     built_on: dict = field(default_factory=dict)
     allow_dirty: bool = False
     dirty_diff_sha256: str | None = None
+    stage_peak_memory_mib: dict = field(default_factory=dict)
     schema_version: int = SCHEMA_VERSION
 
     @classmethod
