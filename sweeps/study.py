@@ -17,7 +17,6 @@ and all meet at a barrier after each stage.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -112,9 +111,9 @@ def run_stage(run: RunDir, name: str, do: Callable[[], object]) -> None:
     """Do a stage unless the manifest has it done; record it and its seconds."""
     if run.done(name):
         return
-    t0 = time.perf_counter()
+    run.lap()
     do()
-    run.finish(name, time.perf_counter() - t0)
+    run.finish(name, run.lap())  # since the last chunk, where it timed chunks
     sync(f"stage {name}")  # its files are written before any process reads them
 
 
@@ -126,7 +125,12 @@ def train_stage(run: RunDir, spec: StudySpec, on_chunk) -> None:
     def snapshot(k: int, state) -> None:
         select.save_snapshot(run.path, k, state, validator)
 
-    state, first = train_all(trainer, run.path, on_chunk=on_chunk,
+    def chunk_saved(k: int) -> None:
+        run.add_chunk_time("train")
+        if on_chunk is not None:
+            on_chunk(k)
+
+    state, first = train_all(trainer, run.path, on_chunk=chunk_saved,
                              snapshot=snapshot)
     if not (run.path / AGENTS / AGENT_TABLE).is_file():
         kept, chunk, val_r = select.kept_policies(run.path, trainer.n_chunks, state,

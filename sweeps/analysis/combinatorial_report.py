@@ -16,7 +16,13 @@ from sweeps.analysis import paper_numbers as paper
 from sweeps.analysis.combinatorial import set_label
 from sweeps.analysis.combinatorial_beside import beside_lines
 from sweeps.analysis.provenance import provenance_lines
-from sweeps.analysis.report import STAGE_ORDER, _stage_times, seconds
+from sweeps.analysis.report import (
+    STAGE_ORDER,
+    _stage_times,
+    seconds,
+    timed_steps,
+    untimed_chunks_note,
+)
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.schema import BESIDE, REPORT, Manifest, read_summary
 
@@ -115,14 +121,16 @@ def _throughput(manifest: Manifest, spec: dict, n_agents: int) -> list[str]:
     times = manifest.stage_seconds
     lines = _stage_times(times, manifest.stage_peak_memory_mib)
     if "train" in times:
-        rate = n_agents * spec["total_steps"] / times["train"]
+        steps, timed, n_chunks = timed_steps(manifest, spec)
+        rate = n_agents * steps / times["train"]
         total = sum(v for k, v in times.items() if k in STAGE_ORDER
                     and k != "train_first_chunk_incl_compile")
         lines += ["", f"End to end (the stages above): {seconds(total)}. "
-                  f"Training: {n_agents} agents x {spec['total_steps']:,} steps "
+                  f"Training: {n_agents} agents x {steps:,} steps "
                   f"in {times['train']:,.0f} s: {rate:,.0f} agent-steps/s "
                   "(validation flights and checkpoints included), on "
                   f"{', '.join(manifest.devices or [])}."]
+        lines += untimed_chunks_note(timed, n_chunks)
     return lines
 
 

@@ -83,6 +83,24 @@ def _stage_times(times: dict, peaks: dict | None = None) -> list[str]:
     return lines
 
 
+def timed_steps(manifest: Manifest, spec: dict) -> tuple[int, int, int]:
+    """Steps per agent that the train time covers, the chunks timed and the
+    chunks (all of them where the run did not count, before chunk timing)."""
+    n_chunks = spec["total_steps"] // spec["chunk_steps"]
+    timed = manifest.timed_chunks.get("train", n_chunks)
+    return timed * spec["chunk_steps"], timed, n_chunks
+
+
+def untimed_chunks_note(timed: int, n_chunks: int) -> list[str]:
+    """Where some training chunks have no time: which numbers that limits."""
+    if timed >= n_chunks:
+        return []
+    return ["", f"Only {timed} of the {n_chunks} training chunks are timed (the "
+            "others ran in processes whose code did not time chunks): the train "
+            "row and the rate are those chunks', and the end-to-end time leaves "
+            "the others out."]
+
+
 def _mean_max(r) -> tuple[float, float]:
     r = np.asarray(r, float)
     return float(np.nanmean(r)), float(np.nanmax(r))
@@ -400,7 +418,7 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
         *_preview(manifest.spec),
         *provenance_lines(manifest), "",
         *_stage_times(manifest.stage_seconds, manifest.stage_peak_memory_mib),
-        "",
+        *untimed_chunks_note(*timed_steps(manifest, manifest.spec)[1:]), "",
         "## Protocol", "", _protocol(manifest.spec), "",
         "## Frames", "", paper.FRAME_NOTE, "",
         *_masking_section(summary, "s1_missing"), *_seed_spread(summary), "",

@@ -146,6 +146,21 @@ class RunDir:
     def __init__(self, path: Path, manifest: Manifest):
         self.path = path
         self.manifest = manifest
+        self._lap_start = time.perf_counter()
+
+    def lap(self) -> float:
+        """Seconds since the last lap (or since this folder was opened)."""
+        now = time.perf_counter()
+        seconds, self._lap_start = now - self._lap_start, now
+        return seconds
+
+    def add_chunk_time(self, stage: str) -> None:
+        """Add the lap that ends with a checkpointed chunk to ``stage``'s time
+        and count the chunk as timed, saved at once: a killed run keeps the
+        time of every chunk it finished (a resumed stage sums its processes)."""
+        self.manifest.timed_chunks[stage] = self.manifest.timed_chunks.get(stage,
+                                                                           0) + 1
+        self.add_time(stage, self.lap())
 
     @classmethod
     def create(cls, path: Path, command: str, spec: dict[str, Any],

@@ -165,7 +165,10 @@ class Manifest:
     ``dirty_diff_sha256`` is the hash of the uncommitted changes it ran with
     (sweeps.storage.rundir.provenance); ``stage_peak_memory_mib``: per finished
     stage the peak resident memory (MiB) of the process that finished it, since
-    that process started (empty: the code that ran it recorded none).
+    that process started (empty: the code that ran it recorded none);
+    ``timed_chunks``: per chunked stage the chunks whose time ``stage_seconds``
+    holds (each added when its checkpoint is saved; absent: the stage's time is
+    that of the process that finished it alone).
     """
 
     command: str
@@ -183,6 +186,7 @@ class Manifest:
     allow_dirty: bool = False
     dirty_diff_sha256: str | None = None
     stage_peak_memory_mib: dict = field(default_factory=dict)
+    timed_chunks: dict = field(default_factory=dict)
     schema_version: int = SCHEMA_VERSION
 
     @classmethod
