@@ -49,12 +49,13 @@ def test_finish_records_the_peak_and_keeps_the_larger(tmp_path):
     assert RunDir.read_manifest(run.path).stage_peak_memory_mib["train"] == 1e9
 
 
-def test_the_report_table_gives_gib_or_says_not_recorded():
+def test_the_report_table_gives_gib_where_recorded():
     lines = _stage_times({"train": 10.0, "evaluate": 2.0}, {"train": 3072.0})
     assert "| train | " in lines[2] and lines[2].endswith("| 3.0 GiB |")
     assert lines[3].endswith("| - |")
-    assert all(line.endswith("| not recorded |")
-               for line in _stage_times({"train": 10.0})[2:])
+    # a run that recorded none keeps its two-column table (its report redraws)
+    assert _stage_times({"train": 10.0}) == ["| stage | wall time |", "|---|---:|",
+                                             "| train | 10 s |"]
 
 
 CHUNK_S = 0.05

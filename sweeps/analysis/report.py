@@ -67,19 +67,19 @@ def seconds(s: float) -> str:
 
 
 def _stage_times(times: dict, peaks: dict | None = None) -> list[str]:
-    """The stages' wall times and, where recorded (``peaks``, MiB), the peak
-    resident memory of the process that finished each."""
+    """The stages' wall times and, where the run recorded them (``peaks``, MiB),
+    the peak resident memory of the process that finished each (a run without
+    them keeps the table it was drawn with)."""
     names = [n for n in STAGE_ORDER if n in times] + sorted(set(times) -
                                                            set(STAGE_ORDER))
-    peaks = peaks or {}
-    lines = ["| stage | wall time | peak memory (process, since its start) |",
-             "|---|---:|---:|"]
+    lines = (["| stage | wall time | peak memory (process, since its start) |",
+              "|---|---:|---:|"] if peaks else ["| stage | wall time |", "|---|---:|"])
     for n in names:
         what = ("train, its first chunk (incl. compile)"
                 if n == "train_first_chunk_incl_compile" else n)
-        peak = (f"{peaks[n] / 1024:.1f} GiB" if n in peaks
-                else "-" if peaks else "not recorded")
-        lines.append(f"| {what} | {seconds(times[n])} | {peak} |")
+        peak = (f" {peaks[n] / 1024:.1f} GiB |" if n in peaks else " - |"
+                ) if peaks else ""
+        lines.append(f"| {what} | {seconds(times[n])} |{peak}")
     return lines
 
 
