@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Committed folders made before the rule, each to be made again from a clean
 #: tree (issues 33-35). The test fails when one of them complies (take it off
 #: this list) or when any other folder does not.
-PREDATE_PROVENANCE = {"docs/full-run", "docs/robust-run", "docs/real-air-run",
+PREDATE_PROVENANCE = {"docs/robust-run", "docs/real-air-run",
                       "docs/real-air-run/robust"}
 
 

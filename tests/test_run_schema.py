@@ -13,14 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sweeps.spec import PRESETS, StudySpec
+from sweeps.spec import FULL_PRESETS, PRESETS, StudySpec
 from sweeps.storage import schema
 from sweeps.storage.rundir import RunDir, git_revision
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = {"paper-run": "paper", "full-run": "full", "robust-run": "robust"}
 #: The committed folders written before the schema had a number.
-SCHEMA_1 = ("full-run", "robust-run")
+SCHEMA_1 = ("robust-run",)
 DRAWN_BY = "This report drawn by git "
 
 
@@ -34,10 +34,7 @@ def test_committed_schema_1_runs_load_through_the_schema(name):
     if manifest.command == "robust":
         assert manifest.built_on["agents"] == manifest.spec["run"]
         return
-    spec = StudySpec.from_dict(manifest.spec)
-    assert spec.preset == COMMITTED[name]
-    if name == "full-run":  # B1 predates memory and 16 validation headings
-        assert (spec.memory_frames, spec.validation_headings) == (0, 8)
+    assert StudySpec.from_dict(manifest.spec).preset == COMMITTED[name]
 
 
 def test_the_paper_run_is_todays_paper_preset_from_a_clean_tree():
@@ -46,6 +43,14 @@ def test_the_paper_run_is_todays_paper_preset_from_a_clean_tree():
     manifest = RunDir.read_manifest(ROOT / "docs/paper-run")
     assert manifest.schema_version == 4 and manifest.git_dirty is False
     assert StudySpec.from_dict(manifest.spec) == PRESETS["paper"]
+
+
+def test_the_full_run_is_todays_full_preset_from_a_clean_tree():
+    """docs/full-run is schema 5 (made before sampled_air), from a clean
+    committed tree, and its migrated spec is today's full preset."""
+    manifest = RunDir.read_manifest(ROOT / "docs/full-run")
+    assert manifest.schema_version == 5 and manifest.git_dirty is False
+    assert StudySpec.from_dict(manifest.spec) == FULL_PRESETS["full"]
 
 
 @pytest.mark.parametrize(("folder", "version"), [("paper-run", 4),
