@@ -1,16 +1,15 @@
 """What one B1 cue set has that another lacks: both sets' agents flown from the
 same evaluation starts with the same keys, their ground tracks, distance to the
-thermal's centre, bank and cue traces side by side (issue 33 item 2: tau + V_h
-against tau + V_w).
+thermal's centre, bank and cue traces side by side (issue 33 item 2: B1's best
+pair against the paper's tau + V_w).
 
     python research/pair_traces.py RUN SET_A SET_B --out DIR
 
 RUN is a finished B1 folder with its agents (glider-sweep full); SET_A and
 SET_B are results.csv labels such as tau+V_h. Writes DIR/pair_traces.png and
 DIR/pair_traces.md (per set and start: R, the mean distance to the centre over
-the last 50 s, the mean bank over them, and the share of steps with a live
-cue's sign flipped from the step before). The paper's thermal is centred at
-(0, 0) (glider_jax.updraft).
+the last 50 s and the mean bank over them, of the flights that flew all 100 s).
+The paper's thermal is centred at (0, 0) (glider_jax.updraft).
 """
 
 from __future__ import annotations
@@ -62,11 +61,18 @@ def _flights(run: Path, label: str) -> dict:
             "live": [CUE_NAMES.index(c) for c in sorted(cues)]}
 
 
+def _distance_bank(f: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Per flight and step: distance to the centre (m) and |bank| (deg), NaN
+    after the flight ended."""
+    dist = np.linalg.norm(f["pos"][..., :2], axis=-1)
+    bank = np.degrees(np.abs(f["euler"][..., 0]))
+    return np.where(f["valid"], dist, np.nan), np.where(f["valid"], bank, np.nan)
+
+
 def _late_stats(f: dict) -> dict[str, np.ndarray]:
     """Per flight: distance to the centre (m) and |bank| (deg), means over the
     last LATE_S steps it flew; NaN for a flight that ended before them."""
-    dist = np.linalg.norm(f["pos"][..., :2], axis=-1)
-    bank = np.degrees(np.abs(f["euler"][..., 0]))
+    dist, bank = _distance_bank(f)
     late = f["valid"].copy()
     late[:, :-LATE_S] = False
     late &= f["valid"][:, -1:]  # flights that reached the end
@@ -108,9 +114,7 @@ def _draw(sets: dict[str, dict], out: Path) -> None:
         ax[0, col].set(title=f"{name}: best flight per start (north up)",
                        xlabel="east (m)", ylabel="north (m)", aspect="equal")
         t = np.arange(f["pos"].shape[1])
-        dist = np.where(f["valid"], np.linalg.norm(f["pos"][..., :2], axis=-1),
-                        np.nan)
-        bank = np.where(f["valid"], np.degrees(np.abs(f["euler"][..., 0])), np.nan)
+        dist, bank = _distance_bank(f)
         ax[1, 0].plot(t, np.nanmedian(dist, 0), label=name)
         ax[1, 1].plot(t, np.nanmedian(bank, 0), label=name)
         first = np.flatnonzero(f["start"] == f["start"].min())

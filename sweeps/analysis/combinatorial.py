@@ -5,6 +5,7 @@ training starts x seeds), from an explicit seed (analysis.intervals)."""
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 
 import numpy as np
@@ -49,6 +50,14 @@ def set_label(cues) -> str:
                 CUE_NAMES.index(c))
 
     return cue_label(tuple(sorted(cues, key=key)))
+
+
+def interval_text(r: dict) -> str:
+    """A ranking entry's mean R with its 95 % interval, as the reports write it
+    (J/kg; '[n < 2]' where a set has one agent)."""
+    if not math.isfinite(r["low"]):
+        return f"{r['mean']:,.0f} [n < 2]"
+    return f"{r['mean']:,.0f} [{r['low']:,.0f}, {r['high']:,.0f}]"
 
 
 def agent_means(rows: list[dict]) -> dict[str, np.ndarray]:

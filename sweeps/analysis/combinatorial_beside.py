@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from sweeps.analysis.combinatorial import interval_text
 from sweeps.spec import declarations
 
 #: The earlier run's best sets the report lists first.
@@ -63,17 +64,11 @@ def rank_correlation(rows: list[dict]) -> float:
     return float(np.corrcoef(a, b)[0, 1])
 
 
-def _cell(r: dict) -> str:
-    if not math.isfinite(r.get("low", math.nan)):
-        return f"{r['mean']:,.0f}"
-    return f"{r['mean']:,.0f} [{r['low']:,.0f}, {r['high']:,.0f}]"
-
-
 def _row_table(rows: list[dict]) -> list[str]:
     lines = ["| set | rank then | mean R then (J/kg) | rank now | mean R now (J/kg)"
              " | change (J/kg) |", "|---|---:|---|---:|---|---:|"]
-    lines += [f"| {r['set']} | {r['rank_then']} | {_cell(r['then'])} | "
-              f"{r['rank_now']} | {_cell(r['now'])} | {r['change']:+,.0f} |"
+    lines += [f"| {r['set']} | {r['rank_then']} | {interval_text(r['then'])} | "
+              f"{r['rank_now']} | {interval_text(r['now'])} | {r['change']:+,.0f} |"
               for r in rows]
     return lines
 
@@ -97,9 +92,9 @@ def beside_lines(summary: dict, spec: dict, beside: dict) -> list[str]:
     return [
         f"The earlier B1 (`{beside['folder']}`, commit "
         f"{beside['git_revision'][:12]}), {sum(beside['n_agents'].values())} "
-        f"agents, its best pair {old_best['pair']} ({_cell(old_best)} J/kg, "
+        f"agents, its best pair {old_best['pair']} ({interval_text(old_best)} J/kg, "
         f"P(best) {old_best['p_best']:.2f}); here {new_best['pair']} "
-        f"({_cell(new_best)} J/kg, P(best) {new_best['p_best']:.2f}).", "",
+        f"({interval_text(new_best)} J/kg, P(best) {new_best['p_best']:.2f}).", "",
         "### What changed", "", *_settings_table(changed_settings(beside["spec"],
                                                                    spec)), "",
         f"### Its best {BESIDE_TOP} sets, then and now", "",

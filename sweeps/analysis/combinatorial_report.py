@@ -13,7 +13,7 @@ import numpy as np
 from glider_jax import CUE_NAMES
 from sweeps.analysis import combinatorial_figures as figs
 from sweeps.analysis import paper_numbers as paper
-from sweeps.analysis.combinatorial import set_label
+from sweeps.analysis.combinatorial import interval_text, set_label
 from sweeps.analysis.combinatorial_beside import beside_lines
 from sweeps.analysis.provenance import provenance_lines
 from sweeps.analysis.report import (
@@ -27,12 +27,6 @@ from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.schema import BESIDE, REPORT, Manifest, read_summary
 
 
-def _interval(r: dict) -> str:
-    if not math.isfinite(r["low"]):
-        return f"{r['mean']:,.0f} [n < 2]"
-    return f"{r['mean']:,.0f} [{r['low']:,.0f}, {r['high']:,.0f}]"
-
-
 def _fraction(value: float, optimum: float) -> str:
     return f"{value / optimum:.2f}" if math.isfinite(optimum) else "n/a"
 
@@ -43,13 +37,13 @@ def _ranked_table(ranked: list[dict], n_agents: dict, optimum: float) -> list[st
     for k, r in enumerate(ranked):
         sep = {True: "yes", False: "no", None: "-"}[r.get("separated_from_next")]
         lines.append(f"| {k + 1} | {r['group']} | {n_agents[r['group']]} | "
-                     f"{_interval(r)} | {_fraction(r['mean'], optimum)} | {sep} |")
+                     f"{interval_text(r)} | {_fraction(r['mean'], optimum)} | {sep} |")
     return lines
 
 
 def _answer(s: dict) -> list[str]:
     best, opt = s["best_pair"], s["optimum_mean"]
-    line = (f"The best pair is **{best['pair']}**: mean R {_interval(best)} J/kg, "
+    line = (f"The best pair is **{best['pair']}**: mean R {interval_text(best)} J/kg, "
             f"{_fraction(best['mean'], opt)} of the optimum (B2, "
             f"{opt:,.0f} J/kg over the starts).")
     if best["runner_up"] is not None:
@@ -90,7 +84,8 @@ def _leave_one_out(s: dict) -> list[str]:
     for r in s["leave_one_out"]:
         rank = (paper.S1_MOST_HARMFUL.index(r["cue"]) + 1
                 if r["cue"] in paper.S1_MOST_HARMFUL else "-")
-        lines.append(f"| {r['cue']} | {_interval(r)} | {r['loss']:+,.0f} | {rank} |")
+        lines.append(f"| {r['cue']} | {interval_text(r)} | {r['loss']:+,.0f} | "
+                     f"{rank} |")
     return lines
 
 
