@@ -8,7 +8,7 @@ its conditions, with the attitude controller's pitch setpoint lowered by
 K (alpha - ALPHA_P) above ALPHA_P (K 0: the paper's controller). The protection
 is not part of the simulator: this script swaps glider_jax.closed_loop's
 derivative for one that applies it, for its own process only. Prints R / B2 per
-condition (docs/robust-run's B2 with 8 restarts) and the flights that last 100 s.
+condition (the fair reference of docs/paper-run/robust) and the flights that last 100 s.
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ from glider_jax.state import EULER, dcm_from_trig, euler_trig
 from sweeps.storage.results import read_csv
 
 DEG = math.pi / 180.0
-#: Conditions flown; their B2 is docs/robust-run's (8 restarts).
+#: Conditions flown; their reference is docs/paper-run/robust's fair one.
 NAMES = ("paper", "gedeon", "allen-100m", "turbulence-light", "turbulence-moderate")
-OPTIMUM = Path(__file__).resolve().parents[2] / "docs/robust-run/optimum.csv"
+OPTIMUM = Path(__file__).resolve().parents[1] / "docs/paper-run/robust/optimum.csv"
 
 
 def protected_derivative(alpha_p: float, gain: float):
@@ -52,7 +52,7 @@ def protected_derivative(alpha_p: float, gain: float):
 
 
 def b2_means() -> dict[str, float]:
-    """docs/robust-run's B2 per condition in NAMES, the mean over its starts, J/kg."""
+    """The fair reference per condition in NAMES, the mean over its starts, J/kg."""
     rows = read_csv(OPTIMUM)
     return {n: float(np.mean([float(r["R"]) for r in rows if r["condition"] == n]))
             for n in NAMES}

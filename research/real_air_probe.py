@@ -1,6 +1,6 @@
 """Issue 23's research probe: train a few agents in one training air, then fly
-every snapshot in S5's conditions (the committed robust run's air and B2) and in
-draws of the training air (per kind, with why flights end).
+every snapshot in S5's conditions (docs/paper-run/robust's air and fair reference)
+and in draws of the training air (per kind, with why flights end).
 
     python research/real_air_probe.py OUT --air real --cues all \
         --seeds 4 --steps 35000 [--p-paper 0.4 --ramp 20000 --critic-air ...]
@@ -53,7 +53,8 @@ from sweeps.stages.robust import CONDITIONS, condition_key, condition_params
 from sweeps.stages.select import validation_headings
 
 DEG = math.pi / 180.0
-OPTIMUM = Path(__file__).resolve().parents[2] / "docs/robust-run/optimum.csv"
+#: S5's fair reference per condition and start (today's air, seed 0), J/kg.
+OPTIMUM = Path(__file__).resolve().parents[1] / "docs/paper-run/robust/optimum.csv"
 REASONS = ("survived", "low", "slow", "fast", "stall", "other")
 
 
@@ -252,7 +253,7 @@ def main():
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     b2 = b2_table()
-    names = ([c.name for c in CONDITIONS] if a.conditions == "all"
+    names = ([c.name for c in CONDITIONS if c.name in b2] if a.conditions == "all"
              else a.conditions.split(","))
     t_start = time.time()
     result = {"args": vars(a), "chunks": []}

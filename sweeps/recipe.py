@@ -97,7 +97,8 @@ def policy_env(spec: StudySpec):
 
 
 #: The difficulty of real air reaches 1 after this fraction of the training
-#: steps (20k of 35k: measured against no ramp in docs/robust-run/real-air.md).
+#: steps (20k of 35k: favoured over no ramp by four-seed probes, not told apart
+#: at seven seeds; docs/learners.md, Real air).
 REAL_AIR_RAMP_FRACTION = 4 / 7
 #: Gust modes of real air in training (S5 flies 64). With the modes in log-k
 #: bands 32 keep a glide's mean std of a_w within 10 % of 2,048 modes' (-5 %;

@@ -302,7 +302,7 @@ class StudySpec:
     #: The snapshot each agent keeps (SNAPSHOTS): "best", the one with the
     #: highest validation R in the paper's air (sweeps.stages.select), or "last",
     #: the final chunk's (real air: validation in the paper's air would prefer
-    #: snapshots from before the air got hard; docs/robust-run/real-air.md, Q1).
+    #: snapshots from before the air got hard; docs/learners.md, Real air).
     snapshot: str = declare(
         "best", added_in=3, before="best", option="--snapshot",
         commands=("paper", "train"), choices=SNAPSHOTS,

@@ -21,8 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Committed folders made before the rule, each to be made again from a clean
 #: tree (issues 33-35). The test fails when one of them complies (take it off
 #: this list) or when any other folder does not.
-PREDATE_PROVENANCE = {"docs/robust-run", "docs/real-air-run",
-                      "docs/real-air-run/robust"}
+PREDATE_PROVENANCE = {"docs/real-air-run", "docs/real-air-run/robust"}
 
 
 def _complies(m: Manifest) -> bool:

@@ -16,6 +16,8 @@ from sweeps.cli import main
 from sweeps.spec import EVAL_STARTS, eval_params
 from sweeps.stages import robust
 
+DATA = Path(__file__).resolve().parent / "data"
+
 
 def test_every_condition_changes_the_paper_task_and_validates():
     key = jax.random.PRNGKey(0)
@@ -71,6 +73,17 @@ def test_summary_ranks_and_collapse_on_hand_made_rows():
     assert "b: rank 2" in lines[1] and "collapses nowhere" in lines[1]
 
 
+def _old_robust_folder(path: Path) -> None:
+    """A finished robust folder as S5 wrote it before the winds that replaced
+    wind-2 and wind-4 and before air version 2: the manifest of the retired
+    docs/robust-run (schema 1, no air_versions: version 1)."""
+    from sweeps.storage.schema import MANIFEST
+
+    path.mkdir()
+    (path / MANIFEST).write_bytes(DATA.joinpath("schema1_robust_manifest.json")
+                                  .read_bytes())
+
+
 @pytest.mark.parametrize(("argv", "needles"), [
     (["robust", "T/empty", "--out", "T/new"], ["T/empty", "no complete saved"]),
     (["robust", "--out", "T/new"], ["RUN_DIR and --out DIR are required"]),
@@ -81,16 +94,16 @@ def test_summary_ranks_and_collapse_on_hand_made_rows():
     (["robust", "T/run", "--out", "T/run"], ["already exists"]),
     (["robust", "T/run", "--optimum-from", "T/run", "--out", "T/new"],
      ["--optimum-from", "not a robust folder"]),
-    # docs/robust-run's turbulence was drawn before the modes' log-k bands
-    (["robust", "T/run", "--optimum-from", "R/docs/robust-run", "--conditions",
+    # a folder whose turbulence was drawn before the modes' log-k bands
+    (["robust", "T/run", "--optimum-from", "T/old", "--conditions",
       "gedeon,turbulence-light,turbulence-moderate", "--out", "T/new"],
      ["'turbulence-light' flew air version 1", "version 2",
       "--own-optimum turbulence-light,turbulence-moderate"]),
-    (["robust", "T/run", "--beside", "R/docs/robust-run", "--conditions",
+    (["robust", "T/run", "--beside", "T/old", "--conditions",
       "turbulence-light", "--out", "T/new"],
      ["--beside", "air version 1", "--conditions without"]),
     # the winds that replaced wind-2 and wind-4 were never flown there
-    (["robust", "T/run", "--optimum-from", "R/docs/robust-run", "--out", "T/new"],
+    (["robust", "T/run", "--optimum-from", "T/old", "--out", "T/new"],
      ["no condition 'lean-power'", "--own-optimum"]),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tiny_run, tmp_path, capsys,
@@ -98,9 +111,9 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tiny_run, tmp_path, cap
     (tmp_path / "empty").mkdir()
     run = tmp_path / "run"
     run.symlink_to(tiny_run, target_is_directory=True)
+    _old_robust_folder(tmp_path / "old")
     before = sorted(p.name for p in tmp_path.rglob("*"))
-    root = Path(__file__).resolve().parents[1]
-    argv = [a.replace("T/", f"{tmp_path}/").replace("R/", f"{root}/") for a in argv]
+    argv = [a.replace("T/", f"{tmp_path}/") for a in argv]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("glider-sweep: error: ")

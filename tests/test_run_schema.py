@@ -18,23 +18,19 @@ from sweeps.storage import schema
 from sweeps.storage.rundir import RunDir, git_revision
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMITTED = {"paper-run": "paper", "full-run": "full", "robust-run": "robust"}
-#: The committed folders written before the schema had a number.
-SCHEMA_1 = ("robust-run",)
+COMMITTED = {"paper-run": "paper", "full-run": "full", "paper-run/robust": "robust"}
+DATA = Path(__file__).resolve().parent / "data"
 DRAWN_BY = "This report drawn by git "
 
 
-@pytest.mark.parametrize("name", SCHEMA_1)
-def test_committed_schema_1_runs_load_through_the_schema(name):
-    """The schema-1 committed folders read unchanged: their study specs migrate
-    into whole StudySpecs, with the values those runs ran with."""
-    manifest = RunDir.read_manifest(ROOT / "docs" / name)
-    assert manifest.schema_version == 1 and manifest.command == COMMITTED[name]
-    assert manifest.git_dirty is None  # not recorded then, not guessed now
-    if manifest.command == "robust":
-        assert manifest.built_on["agents"] == manifest.spec["run"]
-        return
-    assert StudySpec.from_dict(manifest.spec).preset == COMMITTED[name]
+def test_a_schema_1_manifest_loads_through_the_schema(tmp_path):
+    """A manifest as schema 1 wrote it (the retired docs/robust-run's) reads
+    unchanged: what it did not record stays unrecorded, not guessed."""
+    shutil.copy(DATA / "schema1_robust_manifest.json", tmp_path / schema.MANIFEST)
+    manifest = RunDir.read_manifest(tmp_path)
+    assert manifest.schema_version == 1 and manifest.command == "robust"
+    assert manifest.git_dirty is None and manifest.stage_commits == {}
+    assert manifest.built_on["agents"] == manifest.spec["run"]
 
 
 def test_the_paper_run_is_todays_paper_preset_from_a_clean_tree():
@@ -148,7 +144,7 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     copies = {}
     for name in COMMITTED:
         copies[name] = tmp_path / name
-        shutil.copytree(ROOT / "docs" / name, copies[name])
+        shutil.copytree(ROOT / "docs" / name, copies[name], dirs_exist_ok=True)
     report.write_report(copies["paper-run"])
     paper_summary = report.read_results(copies["paper-run"]).summary
     paper_figures = copies["paper-run"] / schema.FIGURES
@@ -158,7 +154,7 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     combinatorial_figures.make_all(copies["full-run"])
     combinatorial_report.write_report(copies["full-run"])
     what = {c.name: c.what for c in CONDITIONS}
-    robust_analysis.redraw(copies["robust-run"], what)
+    robust_analysis.redraw(copies["paper-run/robust"], what)
     # the real-air run (schema 3): its study report, and its S5 beside paper-run's
     copies["real-air-run"] = tmp_path / "real-air-run"
     shutil.copytree(ROOT / "docs/real-air-run", copies["real-air-run"])
@@ -171,7 +167,8 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
         assert all(line.startswith(DRAWN_BY) for line in diff), (name, diff)
     paper = ("fig08_missing_cue", "fig10_single_cue", "fig12_tau_pairs",
              "fig13_aw_pairs", "fig16_retrained", "training_curves")
-    same = ["full-run/summary.json", "robust-run/summary.json", "robust-run/robust.png",
+    same = ["full-run/summary.json", "paper-run/robust/summary.json",
+            "paper-run/robust/robust.png",
             "real-air-run/robust/summary.json", "real-air-run/robust/robust.png",
             *(f"full-run/figures/{f.name}" for f in
               (ROOT / "docs/full-run/figures").glob("*.png")),

@@ -262,7 +262,7 @@ def robust_options(parser: argparse.ArgumentParser) -> None:
                              " with conditions/ or with optimum.csv (a committed "
                              "run)")
     _beside(parser, "an earlier robust folder of other agents in the same "
-                    "conditions and seed (e.g. docs/robust-run): the report puts "
+                    "conditions and seed (e.g. docs/paper-run/robust): the report puts "
                     "these agents beside those, R / B2 and ranks")
     parser.add_argument("--refine-windows", type=integer_in(0, REFINE_WINDOWS_MAX),
                         default=10, metavar="N",

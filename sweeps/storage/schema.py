@@ -23,14 +23,14 @@ A run folder (schema 3; paths relative to it):
 ``.lock``                             held by the command writing the folder
 ====================================  ==============================================
 
-Schema 1 is every folder written before the schema had a number (docs/paper-run,
-docs/full-run and docs/robust-run among them): its study spec may lack fields that
-were added later, its agents.json's learner config leaves out fields that held
-their first value, and its manifest records neither the tree's state nor the
-commit of each stage. ``migrate_*`` fill what it lacks with the values those runs
-ran with; nothing else reads an old folder. Schema 2 lacks StudySpec.snapshot
-(its runs kept the best snapshot). Schema 3 and older TD3 configs lack the
-policy's window (TD3Config.history_frames, history_last_action,
+Schema 1 is every folder written before the schema had a number (the first
+docs/paper-run, full-run and robust-run, all since made again or retired): its study
+spec may lack fields that were added later, its agents.json's learner config leaves
+out fields that held their first value, and its manifest records neither the tree's
+state nor the commit of each stage. ``migrate_*`` fill what it lacks with the values
+those runs ran with; nothing else reads an old folder. Schema 2 lacks
+StudySpec.snapshot (its runs kept the best snapshot). Schema 3 and older TD3 configs
+lack the policy's window (TD3Config.history_frames, history_last_action,
 final_capacity): their actors saw StudySpec.memory_frames past frames through
 CueMemory, the window TD3 now keeps itself, so they read as that window.
 """
@@ -159,7 +159,7 @@ class Manifest:
     ``git_dirty``: whether the tree had uncommitted changes (None: not recorded,
     schema 1); ``stage_commits``: per finished stage the commit that ran it
     (``"+dirty"`` appended for a dirty tree); ``built_on``: what this run took
-    from other runs (e.g. {"optimum": "docs/robust-run"}); ``devices``: the
+    from other runs (e.g. {"optimum": "docs/paper-run/robust"}); ``devices``: the
     devices it computed on (None: it computed nothing, or schema 1);
     ``allow_dirty``: the command was given --allow-dirty on a dirty tree, and
     ``dirty_diff_sha256`` is the hash of the uncommitted changes it ran with
