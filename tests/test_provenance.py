@@ -18,10 +18,6 @@ from sweeps.storage.rundir import RunDir
 from sweeps.storage.schema import Manifest
 
 ROOT = Path(__file__).resolve().parents[1]
-#: Committed folders made before the rule, each to be made again from a clean
-#: tree (issues 33-35). The test fails when one of them complies (take it off
-#: this list) or when any other folder does not.
-PREDATE_PROVENANCE = {"docs/real-air-run", "docs/real-air-run/robust"}
 
 
 def _complies(m: Manifest) -> bool:
@@ -34,10 +30,8 @@ def test_every_committed_run_folder_is_clean_or_recorded():
     found = {str(f.parent.relative_to(ROOT)): Manifest.read(f.parent)
              for f in ROOT.glob("docs/**/manifest.json")}
     assert found, "no committed run folders found"
-    failing = {name for name, m in found.items() if not _complies(m)}
-    assert failing == PREDATE_PROVENANCE & set(found), (
-        f"not clean: {sorted(failing - PREDATE_PROVENANCE)}; clean now, take "
-        f"off PREDATE_PROVENANCE: {sorted(PREDATE_PROVENANCE - failing)}")
+    failing = sorted(name for name, m in found.items() if not _complies(m))
+    assert not failing, f"made from uncommitted code, not recorded: {failing}"
 
 
 def test_a_dirty_tree_may_not_write_under_docs(monkeypatch):

@@ -49,8 +49,17 @@ def test_the_full_run_is_todays_full_preset_from_a_clean_tree():
     assert StudySpec.from_dict(manifest.spec) == FULL_PRESETS["full"]
 
 
+def test_the_real_air_run_is_todays_real_air_preset_from_a_clean_tree():
+    """docs/real-air-run is schema 6, made from a clean committed tree, and its
+    spec is the real-air preset's: `glider-sweep paper --preset real-air` makes it
+    again."""
+    manifest = RunDir.read_manifest(ROOT / "docs/real-air-run")
+    assert manifest.schema_version == 6 and manifest.git_dirty is False
+    assert StudySpec.from_dict(manifest.spec) == PRESETS["real-air"]
+
+
 @pytest.mark.parametrize(("folder", "version"), [("paper-run", 4),
-                                                 ("real-air-run", 3)])
+                                                 ("real-air-run", 6)])
 def test_committed_agents_load_with_their_learner_config(folder, version):
     """A committed agents.json's migrated config (schema 3 lacks the policy's
     window) equals the one its spec gives today, so its policies load."""
@@ -155,12 +164,10 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     combinatorial_report.write_report(copies["full-run"])
     what = {c.name: c.what for c in CONDITIONS}
     robust_analysis.redraw(copies["paper-run/robust"], what)
-    # the real-air run (schema 3): its study report, and its S5 beside paper-run's
+    # the real-air run: its study report
     copies["real-air-run"] = tmp_path / "real-air-run"
     shutil.copytree(ROOT / "docs/real-air-run", copies["real-air-run"])
     report.write_report(copies["real-air-run"])
-    copies["real-air-run/robust"] = copies["real-air-run"] / "robust"
-    robust_analysis.redraw(copies["real-air-run/robust"], what)
     for name, folder in copies.items():
         diff = _differing_lines(ROOT / "docs" / name / "report.md",
                                 folder / "report.md")
@@ -169,7 +176,6 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
              "fig13_aw_pairs", "fig16_retrained", "training_curves")
     same = ["full-run/summary.json", "paper-run/robust/summary.json",
             "paper-run/robust/robust.png",
-            "real-air-run/robust/summary.json", "real-air-run/robust/robust.png",
             *(f"full-run/figures/{f.name}" for f in
               (ROOT / "docs/full-run/figures").glob("*.png")),
             *(f"paper-run/figures/{name}.png" for name in paper)]
