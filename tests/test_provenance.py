@@ -92,3 +92,19 @@ def test_the_diff_hash_follows_the_uncommitted_code(monkeypatch, tmp_path):
     (repo / "glider_jax" / "b.py").unlink()
     (repo / "glider_jax" / "a.py").write_text("x = 3\n")
     assert rundir.dirty_diff_hash() == hashes[1]  # same changes, same hash
+
+
+def test_a_report_drawn_by_the_run_names_its_stages_as_a_redrawn_one():
+    """The stages-by-commit line is the same from the manifest the run holds
+    (stages in the order they ran) and from the one its folder gives back
+    (written with sorted keys): a committed report redraws as the run drew it."""
+    from sweeps.analysis.provenance import provenance_lines
+
+    live = Manifest(command="robust", spec={"run": "r"}, built_on={"agents": "r"},
+                    stage_commits={"robust:paper": "a", "robust:gedeon": "a",
+                                   "robust:allen-100m": "b"})
+    read_back = Manifest.from_json(json.loads(live.to_json()))
+    assert list(read_back.stage_commits) != list(live.stage_commits)
+    assert provenance_lines(live) == provenance_lines(read_back)
+    assert provenance_lines(live)[1] == (
+        "Stages by commit: robust:allen-100m at b; robust:gedeon, robust:paper at a.")

@@ -18,7 +18,9 @@ def provenance_lines(manifest: Manifest) -> list[str]:
              f"{manifest.devices}."]
     if manifest.stage_commits:
         by_commit: dict[str, list[str]] = {}
-        for stage, commit in manifest.stage_commits.items():
+        # sorted: the order a manifest read back has (it is written sort_keys),
+        # so a report drawn by the run and one redrawn from its folder agree
+        for stage, commit in sorted(manifest.stage_commits.items()):
             by_commit.setdefault(commit, []).append(stage)
         lines.append("Stages by commit: " + "; ".join(
             f"{', '.join(stages)} at {commit}" for commit, stages in by_commit.items())
