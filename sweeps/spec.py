@@ -198,7 +198,11 @@ class StudySpec:
     """
 
     preset: str = "paper"
-    total_steps: int = 35_000
+    total_steps: int = declare(
+        35_000, option="--steps", commands=("paper",), kind="count", metavar="N",
+        help="environment steps (1 s each) per agent, a whole number of the "
+             "preset's chunks (5,000 steps; tiny 200); in real air the "
+             "difficulty ramp spans 4/7 of them")
     chunk_steps: int = 5_000
     #: The paper's 3 S0 seeds kept an all-cue agent above 6,400 J/kg for 79 %
     #: of the seed triples measured, 7 for 99 % (docs/study.md); 6 make the

@@ -56,3 +56,22 @@ def test_migration_fills_each_field_with_what_older_runs_ran_with():
             older = {k: v for k, v in d.items() if k != name}
             assert schema.migrate_spec(older, version - 1)[name] == before
             assert name not in schema.migrate_spec(older, version)
+
+
+def test_paper_steps_sets_the_budget_and_real_airs_ramp(capsys):
+    """`glider-sweep paper --steps N` trains N steps per agent; the real-air
+    ramp spans 4/7 of them; a budget that is not whole chunks is refused before
+    anything is written, naming the option."""
+    from sweeps.cli import main
+    from sweeps.recipe import REAL_AIR_RAMP_FRACTION, real_air_distribution
+
+    args = build_parser().parse_args(["paper", "--preset", "real-air",
+                                      "--steps", "70000"])
+    study = options.with_spec_options(spec.PRESETS["real-air"], args, "paper")
+    assert study.total_steps == 70_000
+    assert real_air_distribution(study).ramp_steps == round(
+        REAL_AIR_RAMP_FRACTION * 70_000) == 40_000
+    assert main(["paper", "--preset", "quick", "--steps", "7500",
+                 "--out", "/nonexistent/never"]) == 2
+    err = capsys.readouterr().err
+    assert "--steps: total_steps = 7500" in err and "chunk_steps = 5000" in err
