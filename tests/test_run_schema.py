@@ -164,10 +164,12 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     combinatorial_report.write_report(copies["full-run"])
     what = {c.name: c.what for c in CONDITIONS}
     robust_analysis.redraw(copies["paper-run/robust"], what)
-    # the real-air run: its study report
+    # the real-air run: its study report, and its S5 beside paper-run's
     copies["real-air-run"] = tmp_path / "real-air-run"
     shutil.copytree(ROOT / "docs/real-air-run", copies["real-air-run"])
     report.write_report(copies["real-air-run"])
+    copies["real-air-run/robust"] = copies["real-air-run"] / "robust"
+    robust_analysis.redraw(copies["real-air-run/robust"], what)
     for name, folder in copies.items():
         diff = _differing_lines(ROOT / "docs" / name / "report.md",
                                 folder / "report.md")
@@ -175,7 +177,8 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     paper = ("fig08_missing_cue", "fig10_single_cue", "fig12_tau_pairs",
              "fig13_aw_pairs", "fig16_retrained", "training_curves")
     same = ["full-run/summary.json", "paper-run/robust/summary.json",
-            "paper-run/robust/robust.png",
+            "paper-run/robust/robust.png", "real-air-run/robust/summary.json",
+            "real-air-run/robust/robust.png",
             *(f"full-run/figures/{f.name}" for f in
               (ROOT / "docs/full-run/figures").glob("*.png")),
             *(f"paper-run/figures/{name}.png" for name in paper)]
