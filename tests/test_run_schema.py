@@ -18,7 +18,11 @@ from sweeps.storage import schema
 from sweeps.storage.rundir import RunDir, git_revision
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMITTED = {"paper-run": "paper", "full-run": "full", "paper-run/robust": "robust"}
+#: The committed top-level run folders, and every folder whose report the slow
+#: redraw test draws again.
+COMMITTED = ("paper-run", "full-run", "real-air-run")
+REDRAWN = ("paper-run", "full-run", "paper-run/robust", "real-air-run",
+           "real-air-run/robust")
 DATA = Path(__file__).resolve().parent / "data"
 DRAWN_BY = "This report drawn by git "
 
@@ -150,10 +154,9 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     from sweeps.analysis import robust as robust_analysis
     from sweeps.stages.robust import CONDITIONS
 
-    copies = {}
     for name in COMMITTED:
-        copies[name] = tmp_path / name
-        shutil.copytree(ROOT / "docs" / name, copies[name], dirs_exist_ok=True)
+        shutil.copytree(ROOT / "docs" / name, tmp_path / name)
+    copies = {name: tmp_path / name for name in REDRAWN}
     report.write_report(copies["paper-run"])
     paper_summary = report.read_results(copies["paper-run"]).summary
     paper_figures = copies["paper-run"] / schema.FIGURES
@@ -164,11 +167,7 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     combinatorial_report.write_report(copies["full-run"])
     what = {c.name: c.what for c in CONDITIONS}
     robust_analysis.redraw(copies["paper-run/robust"], what)
-    # the real-air run: its study report, and its S5 beside paper-run's
-    copies["real-air-run"] = tmp_path / "real-air-run"
-    shutil.copytree(ROOT / "docs/real-air-run", copies["real-air-run"])
     report.write_report(copies["real-air-run"])
-    copies["real-air-run/robust"] = copies["real-air-run"] / "robust"
     robust_analysis.redraw(copies["real-air-run/robust"], what)
     for name, folder in copies.items():
         diff = _differing_lines(ROOT / "docs" / name / "report.md",
