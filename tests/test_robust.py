@@ -73,6 +73,37 @@ def test_summary_ranks_and_collapse_on_hand_made_rows():
     assert "b: rank 2" in lines[1] and "collapses nowhere" in lines[1]
 
 
+def test_soaring_and_the_stress_case_on_hand_made_rows():
+    """A cue set soars everywhere where its median agent keeps 0.6 of the
+    optimum in every condition but the stress case, whatever it does there; a
+    worst of 0.5996 does not round up to a pass."""
+    conds = ("paper", "gedeon", "turbulence-moderate")
+    optimum = {c: np.array([1000.0]) for c in conds}
+    fractions = {"tau": {"paper": [0.9, 0.7, 0.1], "gedeon": [0.6, 0.65, 0.0],
+                         "turbulence-moderate": [0.0, 0.0, 0.0]},
+                 "tau+V_w": {"paper": [0.9] * 3, "gedeon": [0.5996] * 3,
+                             "turbulence-moderate": [0.9] * 3},
+                 "all": {"paper": [0.95] * 3, "gedeon": [0.8] * 3,
+                         "turbulence-moderate": [0.2] * 3}}
+    rows = [{"agent_group": "S4", "agent_cues": p, "stage": c, "agent": i,
+             "R": f * 1000.0, "survived": f > 0.5}
+            for p, by in fractions.items() for c, fs in by.items()
+            for i, f in enumerate(fs)]
+    rows += [{"agent_group": "B3", "agent_cues": "classical", "stage": c,
+              "agent": -1, "R": 300.0, "survived": True} for c in conds]
+    lines = analysis.soaring_section(analysis.agent_fractions(rows, optimum, conds),
+                                     conds)
+    text = "\n".join(lines)
+    assert "| tau | 1 | 0.600 | gedeon | 0.650 | yes |" in text
+    assert "| tau+V_w | 2 | 0.600 | gedeon | 0.750 | no |" in text
+    assert "| all | 12 | 0.800 | gedeon | 0.875 | yes |" in text
+    assert "The smallest cue sets that soar everywhere (1 cue): tau." in text
+    stress = "\n".join(analysis.stress_section(
+        rows, analysis.table(rows, optimum, conds), conds))
+    assert "| tau+V_w | 3 of 3 | 900 | 300 |" in stress
+    assert "| tau | 0 of 3 | 0 | 300 |" in stress
+
+
 def _old_robust_folder(path: Path) -> None:
     """A finished robust folder as S5 wrote it before the winds that replaced
     wind-2 and wind-4 and before air version 2: the manifest of the retired
@@ -105,6 +136,11 @@ def _old_robust_folder(path: Path) -> None:
     # the winds that replaced wind-2 and wind-4 were never flown there
     (["robust", "T/run", "--optimum-from", "T/old", "--out", "T/new"],
      ["no condition 'lean-power'", "--own-optimum"]),
+    (["robust", "T/run", "--reference-from", "T/old", "--out", "T/new"],
+     ["--reference-from", "no condition 'lean-power'"]),
+    (["robust", "T/run", "--reference-from", "T/old", "--optimum-from", "T/old",
+      "--conditions", "gedeon", "--out", "T/new"],
+     ["--reference-from", "with --optimum-from", "allowed: one of them"]),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tiny_run, tmp_path, capsys,
                                                          argv, needles):
@@ -123,17 +159,24 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tiny_run, tmp_path, cap
 
 
 @pytest.mark.slow
-def test_robust_command_end_to_end(tiny_run, tmp_path):
+def test_robust_command_end_to_end(tiny_run, tmp_path, monkeypatch):
     """Three conditions (the paper's air, Gedeon, cue noise) on the tiny run's
     agents: every agent, B3 and B2 flown from the eight starts; the paper
-    condition's agent rows equal the study's own flights; a resume redoes
-    nothing."""
+    condition's agent rows equal the study's own flights; the compiled code is
+    dropped after each condition; a resume redoes nothing."""
+    import jax
+
     from sweeps.storage.results import read_csv
 
+    clears = []
+    clear_caches = jax.clear_caches
+    monkeypatch.setattr(jax, "clear_caches",
+                        lambda: (clears.append(1), clear_caches())[1])
     out = tmp_path / "rob"
     assert main(["robust", str(tiny_run), "--conditions", "gedeon,noise-low",
                  "--restarts", "1", "--iterations", "2", "--fine-iterations", "1",
                  "--refine-windows", "50", "--out", str(out)]) == 0
+    assert len(clears) == 3
     rows = read_csv(out / "robust.csv")
     n_agents = len(json.loads((tiny_run / "agents" / "agents.json").read_text())
                    ["agents"])
@@ -170,6 +213,35 @@ def test_robust_command_end_to_end(tiny_run, tmp_path):
     mtimes = {p: p.stat().st_mtime_ns for p in (out / "conditions").iterdir()}
     assert main(["robust", "--resume", str(out)]) == 0
     assert {p: p.stat().st_mtime_ns for p in (out / "conditions").iterdir()} == mtimes
+    assert len(clears) == 3  # nothing flown, nothing compiled to drop
+    _reference_taken_whole(tiny_run, out, tmp_path / "taken", monkeypatch)
+
+
+def _reference_taken_whole(tiny_run: Path, earlier: Path, out: Path,
+                           monkeypatch) -> None:
+    """--reference-from: the same agents in the same air fly the same flights,
+    so the reference taken whole equals the one searched, and no B2 runs."""
+    from sweeps.stages import robust as stage
+    from sweeps.storage.results import read_csv
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("B2 searched with --reference-from")
+
+    monkeypatch.setattr(stage, "optimum_R", no_search)
+    monkeypatch.setattr(stage, "warm_optimum", no_search)
+    assert main(["robust", str(tiny_run), "--conditions", "gedeon,noise-low",
+                 "--reference-from", str(earlier), "--out", str(out)]) == 0
+    assert read_csv(out / "robust.csv") == read_csv(earlier / "robust.csv")
+    for new, old in zip(read_csv(out / "optimum.csv"),
+                        read_csv(earlier / "optimum.csv"), strict=True):
+        assert new["R"] == new["R_reference"] == old["R"]
+        assert new["R_random"] == old["R_random"]
+        assert new["R_flown"] == old["R_flown"] and new["R_warm"] is None
+    assert (json.loads((out / "summary.json").read_text())
+            == json.loads((earlier / "summary.json").read_text()))
+    assert f"taken whole from {earlier}" in (out / "report.md").read_text()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["built_on"]["reference"] == str(earlier)
 
 
 def _flight(start: int, group: str, r: float, nonfinite: bool = False) -> dict:

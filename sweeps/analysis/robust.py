@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sweeps.analysis.combinatorial import cues_of
 from sweeps.analysis.intervals import BOOTSTRAP_SEED, group_seed, mean_interval
 from sweeps.analysis.provenance import provenance_lines
 from sweeps.storage.atomic import atomic_write_text
@@ -30,6 +31,13 @@ CLASSICAL = "classical (B3)"
 #: A cue set collapses in a condition where its R / optimum falls below this
 #: fraction of its R / optimum in the paper's air.
 COLLAPSE = 0.5
+#: S5's stress case (issue 35): in every table, but no verdict on where a cue set
+#: soars depends on it (MIL-F-8785C's moderate level assumes a wind of 1.5 times
+#: the glider's airspeed at low altitude).
+STRESS_CONDITIONS: tuple[str, ...] = ("turbulence-moderate",)
+#: A cue set soars in a condition where its median agent keeps at least this
+#: R / optimum (issue 35's bar).
+SOARS = 0.6
 
 
 def agent_means(rows: list[dict]) -> dict[str, dict[str, list[float]]]:
@@ -164,6 +172,64 @@ def endings_section(rows: list[dict], conditions) -> list[str]:
     return lines + [""]
 
 
+def soaring_section(fractions: dict[str, dict[str, np.ndarray]], conditions
+                    ) -> list[str]:
+    """Where each cue set soars: its median agent's R / optimum (``fractions``:
+    agent_fractions) in every condition but the stress case, the worst and the
+    mean of them, and the smallest cue sets whose median agent keeps SOARS in
+    every one of them."""
+    judged = [c for c in conditions if c not in STRESS_CONDITIONS]
+    medians = {p: {c: float(np.median(v[c])) for c in judged}
+               for p, v in fractions.items() if all(c in v for c in judged)}
+    if not medians or len(judged) < 2:
+        return []
+
+    def worst(p: str) -> str:
+        return min(medians[p], key=medians[p].get)
+
+    order = sorted(medians, key=lambda p: (len(cues_of(p)), -medians[p][worst(p)]))
+    lines = ["### Where each cue set soars", "",
+             f"The median agent's R / optimum in each condition but the stress case"
+             f" ({', '.join(c for c in conditions if c in STRESS_CONDITIONS)}): "
+             f"its worst, where, and the mean over the {len(judged)}; a cue set "
+             f"soars everywhere where its worst is {SOARS} or more.", "",
+             "| cue set | cues | worst | in | mean | soars everywhere |",
+             "|---|---:|---:|---|---:|---|"]
+    lines += [f"| {p} | {len(cues_of(p))} | {medians[p][worst(p)]:.3f} | {worst(p)} "
+              f"| {np.mean(list(medians[p].values())):.3f} | "
+              f"{'yes' if medians[p][worst(p)] >= SOARS else 'no'} |" for p in order]
+    soar = [p for p in order if medians[p][worst(p)] >= SOARS]
+    fewest = [p for p in soar if len(cues_of(p)) == len(cues_of(soar[0]))] if soar \
+        else []
+    size = len(cues_of(fewest[0])) if fewest else 0
+    lines += ["", (f"The smallest cue sets that soar everywhere ({size} "
+                   f"{'cue' if size == 1 else 'cues'}): {', '.join(fewest)}."
+                   if fewest else "No cue set soars everywhere; the closest is "
+                   f"{max(order, key=lambda p: medians[p][worst(p)])}."), ""]
+    return lines
+
+
+def stress_section(rows: list[dict], summary: dict, conditions) -> list[str]:
+    """The stress case per cue set: its agents' flights that fly all 100 s, and
+    its mean R against the classical pilot's (B3)."""
+    stress = [c for c in conditions if c in STRESS_CONDITIONS]
+    lines = []
+    for c in stress:
+        b3 = summary.get(CLASSICAL, {}).get(c, {}).get("R")
+        lines += [f"### The stress case: {c}", "",
+                  "| cue set | flights that fly all 100 s | R, J/kg | B3's R |",
+                  "|---|---:|---:|---:|"]
+        for p in sorted((p for p in summary if p != CLASSICAL and c in summary[p]),
+                        key=lambda p: -summary[p][c]["R"]):
+            own = [r for r in rows if r["stage"] == c and r["agent_cues"] == p
+                   and r["agent_group"] != "B3"]
+            lines.append(f"| {p} | {sum(bool(r['survived']) for r in own)} of "
+                         f"{len(own)} | {summary[p][c]['R']:,.0f} | "
+                         + ("-" if b3 is None else f"{b3:,.0f}") + " |")
+        lines.append("")
+    return lines
+
+
 def agent_fractions(rows: list[dict], optimum: dict[str, np.ndarray], conditions
                     ) -> dict[str, dict[str, np.ndarray]]:
     """{cue set: {condition: each agent's mean R over the starts / the optimum's
@@ -245,6 +311,18 @@ def figure(summary: dict, conditions, path: Path) -> None:
     plt.close(fig)
 
 
+def _reference_line(spec: dict) -> str:
+    """The report's line on where the reference came from."""
+    if spec.get("reference_from"):
+        return (f"The reference per start is taken whole from "
+                f"{spec['reference_from']} (its fair optimum: B2 warm-started from "
+                "that folder's pilots and refined), raised to the best flight flown"
+                " here; no B2 is searched here, so a flight here better than that "
+                "folder's is not refined further.")
+    return (f"B2 with {spec['restarts']} restarts per start"
+            f"{_optimum_source(spec)}.{_windows(spec)}")
+
+
 def _optimum_source(spec: dict) -> str:
     """Where B2 came from, for the report's first line ('' when optimised here)."""
     if not spec.get("optimum_from"):
@@ -294,10 +372,11 @@ def write_summary_and_report(run_path: Path, manifest: Manifest, rows: list[dict
     write_json(run_path / SUMMARY, summary)
     figure(summary, names, run_path / ROBUST_FIGURE)
     text = [f"# Robustness of {spec['run']}", "", *provenance_lines(manifest),
-            f"B2 with {spec['restarts']} restarts per start"
-            f"{_optimum_source(spec)}.{_windows(spec)}", "",
+            _reference_line(spec), "",
             *report_section(summary, names, what, random_optimum),
-            *endings_section(rows, names)]
+            *endings_section(rows, names),
+            *soaring_section(agent_fractions(rows, optimum, names), names),
+            *stress_section(rows, summary, names)]
     if random_optimum is not None:
         text += random_section(rows, random_optimum, names)
     if (run_path / BESIDE).is_file():  # copied from --beside's folder

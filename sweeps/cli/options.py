@@ -269,6 +269,13 @@ def robust_options(parser: argparse.ArgumentParser) -> None:
                         help="refine the warm-started B2 in receding windows of N "
                              "one-second setpoints, moving N/2 at a time "
                              "(pilots.receding; kept only where R rises; 0 = none)")
+    parser.add_argument("--reference-from", type=Path, default=None, metavar="DIR",
+                        help="take each condition's whole reference (the fair "
+                             "optimum, warm-started and refined) from an earlier "
+                             "robust folder of the same air, raised to the best "
+                             "flight flown here, instead of searching B2 again "
+                             "(minutes, not an hour; a bound found for that "
+                             "folder's pilots) (default: none, search)")
     parser.add_argument("--own-optimum", default=None, metavar="NAMES",
                         help="conditions, joined by ',', whose B2 is optimised "
                              "here even with --optimum-from (their air changed "

@@ -64,10 +64,14 @@ def cmd_robust(args: argparse.Namespace) -> None:
                 "air_versions": {c.name: c.air_version for c in robust.CONDITIONS
                                  if c.name in parse_conditions(args.conditions)},
                 "optimum_from": (None if args.optimum_from is None
-                                 else folder.portable(args.optimum_from))}
+                                 else folder.portable(args.optimum_from)),
+                **_reference_from(args)}
         if spec["optimum_from"] is not None:
             _check_optimum_from(Path(spec["optimum_from"]),
                                 [n for n in spec["conditions"] if n not in own])
+        if spec.get("reference_from") is not None:
+            _check_optimum_from(Path(spec["reference_from"]), spec["conditions"],
+                                "--reference-from")
         beside = None if args.beside is None else _beside(args.beside,
                                                           spec["conditions"])
         run = RunDir.create(args.out, COMMAND, spec, allow_dirty=args.allow_dirty)
@@ -78,6 +82,21 @@ def cmd_robust(args: argparse.Namespace) -> None:
     folder.announce(run)
     run_robust(run, spec)
     folder.finish(run, ROBUST_CSV, args.allow_nonfinite)
+
+
+def _reference_from(args: argparse.Namespace) -> dict:
+    """--reference-from's spec entries: the folder, no B2 search and no receding
+    windows here; refused beside --optimum-from or --own-optimum (B2 is not
+    searched at all)."""
+    if args.reference_from is None:
+        return {}
+    if args.optimum_from is not None or args.own_optimum:
+        given = "--optimum-from" if args.optimum_from is not None else "--own-optimum"
+        raise UsageError(f"--reference-from {args.reference_from} with {given}: the "
+                         "whole reference is taken, no B2 is searched here; "
+                         "allowed: one of them")
+    return {"reference_from": folder.portable(args.reference_from),
+            "refine_windows": 0}
 
 
 def _check_optimum_from(folder: Path, names, option: str = "--optimum-from"

@@ -41,7 +41,8 @@ def read_csv(path: Path) -> list[dict]:
     """Rows back with numbers and flags parsed."""
     ints = {"agent", "seed", "eval_start", "steps", "kept_chunk"}
     floats = {"train_start_x", "train_start_y", "eval_start_x", "eval_start_y", "R",
-              "validation_R", "R_random", "R_warm", "R_flown", "R_refined"}
+              "validation_R", "R_random", "R_warm", "R_flown", "R_refined",
+              "R_reference"}
     flags = {"survived", "gained_energy", "nonfinite"}
     out = []
     with path.open() as f:

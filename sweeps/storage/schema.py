@@ -143,12 +143,15 @@ def migrate_config(config: dict, version: int, spec: dict) -> dict:
 
 def robust_built_on(spec: dict) -> dict[str, str]:
     """The runs a robust folder (S5) takes from: its agents' and, where it reuses
-    one, B2's (a schema-1 manifest says so only in its spec)."""
+    one, B2's or the whole reference's (a schema-1 manifest says so only in its
+    spec)."""
     out = {"agents": spec["run"]}
     if spec.get("optimum_from"):
         own = spec.get("own_optimum") or []
         reused = [c for c in spec["conditions"] if c not in own]
         out["optimum"] = f"{spec['optimum_from']} ({', '.join(reused)})"
+    if spec.get("reference_from"):
+        out["reference"] = spec["reference_from"]
     return out
 
 
