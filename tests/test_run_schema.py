@@ -20,9 +20,9 @@ from sweeps.storage.rundir import RunDir, git_revision
 ROOT = Path(__file__).resolve().parents[1]
 #: The committed top-level run folders, and every folder whose report the slow
 #: redraw test draws again.
-COMMITTED = ("paper-run", "full-run", "real-air-run")
+COMMITTED = ("paper-run", "full-run", "real-air-run", "real-air-70k-run")
 REDRAWN = ("paper-run", "full-run", "paper-run/robust", "real-air-run",
-           "real-air-run/robust")
+           "real-air-run/robust", "real-air-70k-run", "real-air-70k-run/robust")
 DATA = Path(__file__).resolve().parent / "data"
 DRAWN_BY = "This report drawn by git "
 
@@ -62,8 +62,19 @@ def test_the_real_air_run_is_todays_real_air_preset_from_a_clean_tree():
     assert StudySpec.from_dict(manifest.spec) == PRESETS["real-air"]
 
 
+def test_the_70k_real_air_run_is_the_preset_at_twice_the_steps():
+    """docs/real-air-70k-run is `glider-sweep paper --preset real-air --steps
+    70000` from a clean committed tree (schema 6): the preset, nothing else
+    changed but the budget (and so the ramp, 4/7 of it)."""
+    manifest = RunDir.read_manifest(ROOT / "docs/real-air-70k-run")
+    assert manifest.schema_version == 6 and manifest.git_dirty is False
+    want = dataclasses.replace(PRESETS["real-air"], total_steps=70_000)
+    assert StudySpec.from_dict(manifest.spec) == want
+
+
 @pytest.mark.parametrize(("folder", "version"), [("paper-run", 4),
-                                                 ("real-air-run", 6)])
+                                                 ("real-air-run", 6),
+                                                 ("real-air-70k-run", 6)])
 def test_committed_agents_load_with_their_learner_config(folder, version):
     """A committed agents.json's migrated config (schema 3 lacks the policy's
     window) equals the one its spec gives today, so its policies load."""
@@ -167,8 +178,9 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     combinatorial_report.write_report(copies["full-run"])
     what = {c.name: c.what for c in CONDITIONS}
     robust_analysis.redraw(copies["paper-run/robust"], what)
-    report.write_report(copies["real-air-run"])
-    robust_analysis.redraw(copies["real-air-run/robust"], what)
+    for name in ("real-air-run", "real-air-70k-run"):
+        report.write_report(copies[name])
+        robust_analysis.redraw(copies[f"{name}/robust"], what)
     for name, folder in copies.items():
         diff = _differing_lines(ROOT / "docs" / name / "report.md",
                                 folder / "report.md")
@@ -176,8 +188,9 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     paper = ("fig08_missing_cue", "fig10_single_cue", "fig12_tau_pairs",
              "fig13_aw_pairs", "fig16_retrained", "training_curves")
     same = ["full-run/summary.json", "paper-run/robust/summary.json",
-            "paper-run/robust/robust.png", "real-air-run/robust/summary.json",
-            "real-air-run/robust/robust.png",
+            "paper-run/robust/robust.png",
+            *(f"{name}/robust/{file}" for name in ("real-air-run", "real-air-70k-run")
+              for file in ("summary.json", "robust.png")),
             *(f"full-run/figures/{f.name}" for f in
               (ROOT / "docs/full-run/figures").glob("*.png")),
             *(f"paper-run/figures/{name}.png" for name in paper)]
