@@ -21,6 +21,7 @@ import jax
 import numpy as np
 
 from sweeps import airs
+from sweeps.airs import AIR_CONDITIONS
 from sweeps.analysis import robust as analysis
 from sweeps.distributed import is_main, sync
 from sweeps.errors import UsageError
@@ -34,6 +35,20 @@ from sweeps.storage.schema import CONDITIONS, OPTIMUM_CSV, ROBUST_CSV, agents_fo
 
 #: The manifest's stage names: STAGE:NAME per condition.
 STAGE = "robust"
+
+
+def reference_spec(agents_run: str, reference: str,
+                   conditions: tuple[str, ...] = AIR_CONDITIONS) -> dict:
+    """The spec of a robust folder that flies ``agents_run``'s agents in
+    ``conditions`` against ``reference``'s whole reference (what ``glider-sweep
+    robust RUN --reference-from REFERENCE`` records; no B2 settings, none is
+    searched); paths as the manifest keeps them."""
+    return {"preset": STAGE, "run": agents_run, "conditions": list(conditions),
+            "own_optimum": [], "restarts": None, "iterations": None,
+            "fine_iterations": None, "seed": 0, "refine_windows": 0,
+            "air_versions": {c.name: c.air_version for c in robust.CONDITIONS
+                             if c.name in conditions},
+            "optimum_from": None, "reference_from": reference}
 
 
 def run_robust(run: RunDir, spec: dict) -> None:

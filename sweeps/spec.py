@@ -115,6 +115,12 @@ def full_cue_sets() -> tuple[tuple[str, ...], ...]:
     return singles + pairs + leave_one_out + (CUE_NAMES,)
 
 
+def real_air_cue_sets() -> tuple[tuple[str, ...], ...]:
+    """The 79 cue sets trained in real air (issue 35): full_cue_sets without the
+    leave-one-out sets, i.e. the 12 single cues, the 66 pairs and all 12."""
+    return tuple(s for s in full_cue_sets() if len(s) <= 2 or len(s) == len(CUE_NAMES))
+
+
 def eval_start_index(xy, tol: float = 1e-3) -> int | None:
     """Index in EVAL_STARTS of the start at ``xy`` (m), or None."""
     for i, (x, y) in enumerate(EVAL_STARTS):
@@ -425,6 +431,15 @@ FULL_STEPS = 30_000
 _FULL = dataclasses.replace(
     StudySpec(), preset="full", total_steps=FULL_STEPS, s0_seeds=0, s4_seeds=3,
     s4_combos=full_cue_sets(), buffer_size=FULL_STEPS, group="B1")
+#: Which cues a glider needs in real air (issue 35, glider-sweep full --preset
+#: real-air): the 79 sets of real_air_cue_sets() x 3 seeds from the paper's
+#: training start (237 agents), trained by the real-air preset's recipe (its
+#: mixture and ramp, the last snapshot kept), 35,000 steps each; then S5 of every
+#: agent against docs/real-air-run/robust's reference (sweeps.full_study.s5_stage).
+_FULL_REAL_AIR = dataclasses.replace(
+    _FULL, preset="full-real-air", air="real", snapshot="last", sampled_air=True,
+    total_steps=35_000, buffer_size=35_000, s4_combos=real_air_cue_sets(),
+    s4_train_starts=(S0_TRAIN_START,))
 #: B1's presets, by --preset; the first is the default.
 FULL_PRESETS: dict[str, StudySpec] = {
     "full": _FULL,
@@ -435,6 +450,11 @@ FULL_PRESETS: dict[str, StudySpec] = {
     # For the end-to-end test: every set, tiny nets, two chunks.
     "tiny": dataclasses.replace(_FULL, preset="full-tiny", total_steps=400,
                                 s4_seeds=2, buffer_size=400, **_TEST),
+    "real-air": _FULL_REAL_AIR,
+    # For the end-to-end test: every set in real air, tiny nets, two chunks.
+    "real-air-tiny": dataclasses.replace(
+        _FULL_REAL_AIR, preset="full-real-air-tiny", total_steps=400, s4_seeds=2,
+        buffer_size=400, **_TEST),
 }
 
 

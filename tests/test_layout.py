@@ -95,7 +95,8 @@ SWEEPS_ROOMS: dict[str, set[str]] = {
     "analysis": _BELOW_STAGES | {"stages", "analysis"},
     "saved": _BELOW_STAGES | {"stages"},
     "study": _BELOW_STAGES | {"stages", "analysis"},
-    "full_study": _BELOW_STAGES | {"stages", "analysis", "study"},
+    # a real-air B1 flies its agents' S5 too (sweeps.full_study.s5_stage)
+    "full_study": _BELOW_STAGES | {"stages", "analysis", "study", "robust_study"},
     "robust_study": _BELOW_STAGES | {"stages", "analysis", "study"},
     "cli": _BELOW_STAGES | {"stages", "analysis", "study", "full_study",
                             "robust_study", "saved", "cli"},

@@ -24,7 +24,7 @@ from sweeps.analysis.report import (
     untimed_chunks_note,
 )
 from sweeps.storage.atomic import atomic_write_text
-from sweeps.storage.schema import BESIDE, REPORT, Manifest, read_summary
+from sweeps.storage.schema import BESIDE, REPORT, S5_FOLDER, Manifest, read_summary
 
 
 def _fraction(value: float, optimum: float) -> str:
@@ -146,6 +146,39 @@ def _beside(run_path: Path, s: dict, spec: dict) -> list[str]:
     return ["## Beside the earlier B1", "", *beside_lines(s, spec, beside), ""]
 
 
+def _title(spec: dict, s: dict) -> str:
+    """The report's title: the air trained in and the kinds of sets retrained."""
+    kinds = "every single cue, pair and leave-one-out" if s["leave_one_out"] else \
+        "every single cue and pair"
+    air = " in real air" if spec.get("air") == "real" else ""
+    return f"B1{air}: {kinds} retrained"
+
+
+def _snapshot(spec: dict) -> str:
+    """Which snapshot each agent keeps, in words (StudySpec.snapshot)."""
+    return ("last snapshot" if spec.get("snapshot") == "last"
+            else "best validated snapshot")
+
+
+def _s5(run_path: Path) -> list[str]:
+    """A real-air run's S5 (robust/, sweeps.full_study.s5_stage): its report's
+    sections on where each cue set soars and on pairs by family; else nothing."""
+    report = run_path / S5_FOLDER / REPORT
+    if not report.is_file():
+        return []
+    wanted = ("### Where each cue set soars", "### Pairs by family of conditions")
+    lines, keep = ["## S5: which cues a glider needs in real air", "",
+                   f"Every agent in S5's conditions ({S5_FOLDER}/{REPORT}, its "
+                   "reference "
+                   "taken whole from the real-air preset's S5):", ""], False
+    for line in report.read_text().splitlines():
+        if line.startswith("#"):
+            keep = line in wanted
+        if keep:
+            lines.append(line)
+    return lines + [""]
+
+
 def write_report(run_path: Path, out: Path | None = None) -> Path:
     """report.md from results.csv's summary (figures/ and summary.json first)."""
     s = read_summary(run_path)
@@ -154,14 +187,14 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
     n_agents = sum(s["n_agents"].values())
     per_set = max(s["n_agents"].values())
     lines = [
-        "# B1: every single cue, pair and leave-one-out retrained", "",
+        f"# {_title(spec, s)}", "",
         f"Preset {spec['preset']}: {len(s['n_agents'])} cue sets x {per_set} agents "
         f"({len(spec['s4_train_starts'])} training starts x {spec['s4_seeds']} "
         f"seeds), {spec['total_steps']:,} steps each, a critic update every "
         f"{spec['update_every']} s, critic {spec['critic']}, "
         f"{_memory(spec['memory_frames'])}, a replay buffer of "
         f"{spec['buffer_size']:,} transitions, {spec['validation_headings']} "
-        "validation headings; each agent's best validated snapshot flown from the "
+        f"validation headings; each agent's {_snapshot(spec)} flown from the "
         "evaluation starts "
         f"{', '.join(str(k) for k in spec['eval_starts'])}. Mean R: over a set's "
         "agents of each agent's mean over the starts. Intervals: 95 % expanded "
@@ -182,7 +215,7 @@ def write_report(run_path: Path, out: Path | None = None) -> Path:
         f"- figures/{figs.LEAVE_ONE_OUT}: leave-one-out with intervals",
         f"- figures/{figs.TOP}: the top {figs.TOP_N} with intervals", "",
         "## Time", "", *_throughput(manifest, spec, n_agents), "",
-        *_beside(run_path, s, spec)]
+        *_s5(run_path), *_beside(run_path, s, spec)]
     path = out or run_path / REPORT
     atomic_write_text(path, "\n".join(lines))
     return path

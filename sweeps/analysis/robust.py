@@ -11,7 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from sweeps.analysis import cue_families
 from sweeps.analysis.combinatorial import cues_of
+from sweeps.analysis.cue_families import SOARS, STRESS_CONDITIONS
 from sweeps.analysis.intervals import BOOTSTRAP_SEED, group_seed, mean_interval
 from sweeps.analysis.provenance import provenance_lines
 from sweeps.storage.atomic import atomic_write_text
@@ -31,13 +33,6 @@ CLASSICAL = "classical (B3)"
 #: A cue set collapses in a condition where its R / optimum falls below this
 #: fraction of its R / optimum in the paper's air.
 COLLAPSE = 0.5
-#: S5's stress case (issue 35): in every table, but no verdict on where a cue set
-#: soars depends on it (MIL-F-8785C's moderate level assumes a wind of 1.5 times
-#: the glider's airspeed at low altitude).
-STRESS_CONDITIONS: tuple[str, ...] = ("turbulence-moderate",)
-#: A cue set soars in a condition where its median agent keeps at least this
-#: R / optimum (issue 35's bar).
-SOARS = 0.6
 
 
 def agent_means(rows: list[dict]) -> dict[str, dict[str, list[float]]]:
@@ -172,6 +167,16 @@ def endings_section(rows: list[dict], conditions) -> list[str]:
     return lines + [""]
 
 
+def median_fractions(fractions: dict[str, dict[str, np.ndarray]], conditions
+                     ) -> dict[str, dict[str, float]]:
+    """{cue set: {condition: its median agent's R / optimum}} in every condition
+    but the stress case, for the cue sets flown in all of them (``fractions``:
+    agent_fractions)."""
+    judged = [c for c in conditions if c not in STRESS_CONDITIONS]
+    return {p: {c: float(np.median(v[c])) for c in judged}
+            for p, v in fractions.items() if all(c in v for c in judged)}
+
+
 def soaring_section(fractions: dict[str, dict[str, np.ndarray]], conditions
                     ) -> list[str]:
     """Where each cue set soars: its median agent's R / optimum (``fractions``:
@@ -179,8 +184,7 @@ def soaring_section(fractions: dict[str, dict[str, np.ndarray]], conditions
     mean of them, and the smallest cue sets whose median agent keeps SOARS in
     every one of them."""
     judged = [c for c in conditions if c not in STRESS_CONDITIONS]
-    medians = {p: {c: float(np.median(v[c])) for c in judged}
-               for p, v in fractions.items() if all(c in v for c in judged)}
+    medians = median_fractions(fractions, conditions)
     if not medians or len(judged) < 2:
         return []
 
@@ -207,6 +211,18 @@ def soaring_section(fractions: dict[str, dict[str, np.ndarray]], conditions
                    if fewest else "No cue set soars everywhere; the closest is "
                    f"{max(order, key=lambda p: medians[p][worst(p)])}."), ""]
     return lines
+
+
+def _families(run_path: Path, fractions: dict, conditions) -> list[str]:
+    """Pairs by family of conditions (sweeps.analysis.cue_families: section and
+    figure), where every single cue and pair was flown; else nothing."""
+    medians = cue_families.by_set(median_fractions(fractions, conditions))
+    if not cue_families.has_every_pair(medians):
+        return []
+    judged = [c for c in conditions if c not in STRESS_CONDITIONS]
+    scores = cue_families.family_scores(medians, judged)
+    cue_families.figure(scores, run_path, SOARS)
+    return cue_families.section(scores, SOARS)
 
 
 def stress_section(rows: list[dict], summary: dict, conditions) -> list[str]:
@@ -376,6 +392,7 @@ def write_summary_and_report(run_path: Path, manifest: Manifest, rows: list[dict
             *report_section(summary, names, what, random_optimum),
             *endings_section(rows, names),
             *soaring_section(agent_fractions(rows, optimum, names), names),
+            *_families(run_path, agent_fractions(rows, optimum, names), names),
             *stress_section(rows, summary, names)]
     if random_optimum is not None:
         text += random_section(rows, random_optimum, names)

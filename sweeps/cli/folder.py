@@ -13,20 +13,13 @@ from pathlib import Path
 from sweeps.distributed import is_main
 from sweeps.stages.fly import refuse_nonfinite
 from sweeps.storage.results import read_csv
-from sweeps.storage.rundir import RunDir
+from sweeps.storage.rundir import RunDir, portable  # noqa: F401 (re-exported)
 from sweeps.storage.schema import REPORT
 
 
 def default_out(name: str) -> Path:
     """runs/NAME-YYYYmmdd-HHMMSS: a new folder's place when --out is not given."""
     return Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
-
-
-def portable(path: Path) -> str:
-    """``path`` as a manifest keeps it: relative to the working folder where
-    it lies inside it (no machine path in a committed run), else absolute."""
-    full, here = path.resolve(), Path.cwd().resolve()
-    return str(full.relative_to(here)) if full.is_relative_to(here) else str(full)
 
 
 def open_run(args: argparse.Namespace, command: str, spec: dict,

@@ -6,8 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
+from sweeps.airs import AIR_CONDITIONS
 from sweeps.analysis.combinatorial_beside import beside_record
 from sweeps.cli import folder
+from sweeps.cli.robust import check_reference
 from sweeps.distributed import is_main
 from sweeps.errors import UsageError
 from sweeps.spec import FULL_PRESETS, StudySpec, preset
@@ -73,6 +75,10 @@ def cmd_full(args: argparse.Namespace) -> None:
     from sweeps.full_study import run_full
 
     spec = full_spec(args)
+    if spec.air == "real":  # S5's reference, checked before anything is written
+        from sweeps.full_study import REAL_AIR_REFERENCE
+
+        check_reference(REAL_AIR_REFERENCE, AIR_CONDITIONS, "S5's reference")
     beside = None if args.beside is None else _beside(args.beside)
     run = folder.open_run(args, COMMAND, spec.to_dict(), spec.preset)
     if beside is not None:

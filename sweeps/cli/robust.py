@@ -17,6 +17,7 @@ from sweeps.storage.results import write_json
 from sweeps.storage.rundir import RunDir
 from sweeps.storage.schema import (
     BESIDE,
+    MANIFEST,
     ROBUST_CSV,
     SUMMARY,
     agents_folder,
@@ -67,10 +68,10 @@ def cmd_robust(args: argparse.Namespace) -> None:
                                  else folder.portable(args.optimum_from)),
                 **_reference_from(args)}
         if spec["optimum_from"] is not None:
-            _check_optimum_from(Path(spec["optimum_from"]),
+            check_reference(Path(spec["optimum_from"]),
                                 [n for n in spec["conditions"] if n not in own])
         if spec.get("reference_from") is not None:
-            _check_optimum_from(Path(spec["reference_from"]), spec["conditions"],
+            check_reference(Path(spec["reference_from"]), spec["conditions"],
                                 "--reference-from")
         beside = None if args.beside is None else _beside(args.beside,
                                                           spec["conditions"])
@@ -99,11 +100,10 @@ def _reference_from(args: argparse.Namespace) -> dict:
             "refine_windows": 0}
 
 
-def _check_optimum_from(folder: Path, names, option: str = "--optimum-from"
-                        ) -> None:
+def check_reference(folder: Path, names, option: str = "--optimum-from") -> None:
     """An earlier robust folder of seed 0 asked for every condition (each one's
     B2 is read when that condition flies: the folder may still be running)."""
-    spec = RunDir.spec_of(folder) or {}
+    spec = (RunDir.spec_of(folder) or {}) if (folder / MANIFEST).is_file() else {}
     missing = [n for n in names if n not in spec.get("conditions", [])]
     if spec.get("preset") != COMMAND or spec.get("seed") != 0 or missing:
         why = ("it is not a robust folder" if spec.get("preset") != COMMAND else
@@ -132,7 +132,7 @@ def _beside(folder: Path, names) -> dict:
     """What the report needs of the robust folder given as --beside (its summary
     and its agents' run), checked as --optimum-from is: seed 0, every condition,
     finished."""
-    _check_optimum_from(folder, names, "--beside")
+    check_reference(folder, names, "--beside")
     if not (folder / SUMMARY).is_file():
         raise UsageError(f"--beside {folder}: it has no {SUMMARY} yet; allowed: a "
                          "finished robust folder")

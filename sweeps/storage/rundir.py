@@ -140,6 +140,13 @@ def versions() -> dict[str, str]:
     return out
 
 
+
+def portable(path: Path) -> str:
+    """``path`` as a manifest keeps it: relative to the working folder where
+    it lies inside it (no machine path in a committed run), else absolute."""
+    full, here = Path(path).resolve(), Path.cwd().resolve()
+    return str(full.relative_to(here)) if full.is_relative_to(here) else str(full)
+
 class RunDir:
     """A run folder and its manifest (config, versions, seeds, stage times)."""
 

@@ -75,6 +75,9 @@ TRAIN_METRICS = "train_metrics"
 ROBUST_FIGURE = "robust.png"
 FIGURES = "figures"
 REPORT = "report.md"
+#: The folder of a real-air B1 run that holds its S5 (a robust folder of its own,
+#: sweeps.full_study.s5_stage).
+S5_FOLDER = "robust"
 #: The stage that writes it (redrawn when a resumed B1 gets --beside).
 REPORT_STAGE = "report"
 NOTES = "notes.md"
