@@ -219,8 +219,7 @@ def _families(run_path: Path, fractions: dict, conditions) -> list[str]:
     medians = cue_families.by_set(median_fractions(fractions, conditions))
     if not cue_families.has_every_pair(medians):
         return []
-    judged = [c for c in conditions if c not in STRESS_CONDITIONS]
-    scores = cue_families.family_scores(medians, judged)
+    scores = cue_families.family_scores(medians, conditions)  # judged per family
     cue_families.figure(scores, run_path, SOARS)
     return cue_families.section(scores, SOARS)
 
@@ -385,21 +384,22 @@ def write_summary_and_report(run_path: Path, manifest: Manifest, rows: list[dict
     differs); the folder's hand-written notes.md, if any, ends the report."""
     spec, names = manifest.spec, manifest.spec["conditions"]
     summary = table(rows, optimum, names)
+    fractions = agent_fractions(rows, optimum, names)
     write_json(run_path / SUMMARY, summary)
     figure(summary, names, run_path / ROBUST_FIGURE)
     text = [f"# Robustness of {spec['run']}", "", *provenance_lines(manifest),
             _reference_line(spec), "",
             *report_section(summary, names, what, random_optimum),
             *endings_section(rows, names),
-            *soaring_section(agent_fractions(rows, optimum, names), names),
-            *_families(run_path, agent_fractions(rows, optimum, names), names),
+            *soaring_section(fractions, names),
+            *_families(run_path, fractions, names),
             *stress_section(rows, summary, names)]
     if random_optimum is not None:
         text += random_section(rows, random_optimum, names)
     if (run_path / BESIDE).is_file():  # copied from --beside's folder
         other = json.loads((run_path / BESIDE).read_text())
-        text += beside_section(summary, agent_fractions(rows, optimum, names),
-                               other["summary"], other["agents"], names)
+        text += beside_section(summary, fractions, other["summary"], other["agents"],
+                               names)
     notes = run_path / NOTES  # written by hand, kept through re-renders
     if notes.is_file():
         text += ["", "## Notes", "", notes.read_text().strip(), ""]
