@@ -434,11 +434,13 @@ _FULL = dataclasses.replace(
 #: Which cues a glider needs in real air (issue 35, glider-sweep full --preset
 #: real-air): the 79 sets of real_air_cue_sets() x 3 seeds from the paper's
 #: training start (237 agents), trained by the real-air preset's recipe (its
-#: mixture and ramp, the last snapshot kept), 35,000 steps each; then S5 of every
-#: agent against docs/real-air-run/robust's reference (sweeps.full_study.s5_stage).
+#: mixture and ramp, the last snapshot kept), B1's 30,000 steps each (the
+#: real-air preset's 35,000 would take the command over its 90-minute budget on
+#: the 2-core CPU); then S5 of every agent against docs/real-air-run/robust's
+#: reference (sweeps.full_study.s5_stage).
 _FULL_REAL_AIR = dataclasses.replace(
     _FULL, preset="full-real-air", air="real", snapshot="last", sampled_air=True,
-    total_steps=35_000, buffer_size=35_000, s4_combos=real_air_cue_sets(),
+    s4_combos=real_air_cue_sets(),
     s4_train_starts=(S0_TRAIN_START,))
 #: B1's presets, by --preset; the first is the default.
 FULL_PRESETS: dict[str, StudySpec] = {

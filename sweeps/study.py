@@ -122,8 +122,11 @@ def train_stage(run: RunDir, spec: StudySpec, on_chunk) -> None:
     trainer = BatchTrainer(spec)
     validator = select.Validator(spec, trainer.table)
 
+    validated = select.snapshot_chunks(trainer.n_chunks, spec.snapshot)
+
     def snapshot(k: int, state) -> None:
-        select.save_snapshot(run.path, k, state, validator)
+        if k in validated:
+            select.save_snapshot(run.path, k, state, validator)
 
     def chunk_saved(k: int) -> None:
         run.add_chunk_time("train")

@@ -90,12 +90,17 @@ def test_kept_snapshot_on_a_hand_written_table(tmp_path):
 
 
 def test_the_last_rule_keeps_the_final_chunk_whatever_it_scored(tmp_path):
-    """StudySpec.snapshot "last" (the real-air preset's): every agent keeps the
-    final chunk's policy and reports that chunk's validation R."""
+    """StudySpec.snapshot "last" (the real-air preset's): only the final chunk is
+    validated, and every agent keeps its policy and reports its validation R."""
     n_chunks, n_agents = VALIDATION_R.shape
-    validator = _TableValidator(VALIDATION_R)
-    for k in range(n_chunks):
-        selection.save_snapshot(tmp_path, k, _policy(k, n_agents), validator)
+    assert list(selection.snapshot_chunks(n_chunks, "last")) == [n_chunks - 1]
+    assert list(selection.snapshot_chunks(n_chunks)) == list(range(n_chunks))
+    # as train_stage does: only the final chunk is validated and saved
+    validator = _TableValidator(VALIDATION_R[-1:])
+    selection.save_snapshot(tmp_path, n_chunks - 1, _policy(n_chunks - 1, n_agents),
+                            validator)
+    assert sorted(p.name for p in (tmp_path / "selection").iterdir()) == [
+        f"chunk_{n_chunks - 1:04d}.npz"]
     policy, kept, val = selection.kept_policies(tmp_path, n_chunks,
                                                 _policy(0, n_agents), "last")
     assert kept.tolist() == [n_chunks - 1] * n_agents

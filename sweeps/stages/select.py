@@ -1,6 +1,7 @@
 """Keep each agent's best policy snapshot, judged on validation flights.
 
-After every training chunk each agent flies its validation flights: from its
+After every training chunk (after the final one only where the rule is "last",
+snapshot_chunks) each agent flies its validation flights: from its
 training start with its cues, along ``validation_headings``: ``n =
 StudySpec.validation_headings`` headings spread evenly over the drawn range
 (+-``train_heading_spread_deg``), or the pair +-EVAL_MARGIN_DEG about the fixed
@@ -162,27 +163,35 @@ def save_snapshot(run_path: Path, chunk: int, state, validator: Validator
     return returns
 
 
+def snapshot_chunks(n_chunks: int, rule: str = "best") -> range:
+    """The chunks whose snapshots ``rule`` (StudySpec.snapshot) can keep, so the
+    ones validated and saved: every chunk for "best", the final one for "last"
+    (validating the others would cost about 15 % of a real-air chunk for R
+    that no rule reads)."""
+    return range(n_chunks - 1, n_chunks) if rule == "last" else range(n_chunks)
+
+
 def kept_policies(run_path: Path, n_chunks: int, like, rule: str = "best"):
-    """(policy batch, kept chunk (n,), its validation R (n,)) over all snapshots.
+    """(policy batch, kept chunk (n,), its validation R (n,)) over the snapshots
+    of snapshot_chunks(n_chunks, rule).
 
     ``like``: a policy batch with the snapshots' structure (e.g. the final one).
     ``rule`` (StudySpec.snapshot): "best" keeps the highest validation R, ties
     the later chunk; "last" keeps the final chunk.
     """
     treedef = jax.tree.structure(agents.policy_of(like))
-    files = [np.load(_file(run_path, k)) for k in range(n_chunks)]
+    chunks = snapshot_chunks(n_chunks, rule)
+    files = [np.load(_file(run_path, k)) for k in chunks]
     returns = np.stack([f["validation_R"] for f in files])  # (chunks, agents)
-    if rule == "last":
-        kept = np.full(returns.shape[1], n_chunks - 1)
-    else:
-        kept = n_chunks - 1 - np.argmax(returns[::-1], axis=0)
+    best = len(files) - 1 - np.argmax(returns[::-1], axis=0)  # ties: the later
+    kept = np.asarray(chunks)[best]
     agents_ix = np.arange(returns.shape[1])
     leaves = []
     for j in range(treedef.num_leaves):
         stacked = np.stack([f[f"leaf_{j}"] for f in files])  # (chunks, agents, ...)
-        leaves.append(stacked[kept, agents_ix])
+        leaves.append(stacked[best, agents_ix])
     policy = jax.tree.unflatten(treedef, leaves)
-    return policy, kept, returns[kept, agents_ix]
+    return policy, kept, returns[best, agents_ix]
 
 
 def with_selection(rows: list[dict], chosen: dict) -> list[dict]:
