@@ -58,6 +58,8 @@ def test_memory_holds_past_frames_and_last_action():
     np.testing.assert_allclose(obs[1:, 3 * n:], np.clip(ACTIONS, -1, 1))
 
 
+# two compiled rollouts, about 14 s of the default suite
+@pytest.mark.slow
 def test_no_memory_is_the_inner_env():
     obs, _ = _roll(CueMemory(INNER, frames=0, last_action=False), ACTIONS)
     np.testing.assert_array_equal(obs, _roll(INNER, ACTIONS)[0])

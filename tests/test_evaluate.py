@@ -119,8 +119,9 @@ def _thermals(n: int):
                         w0=np.linspace(8.0, 5.0, n), radius=np.full(n, 50.0))
 
 
-@pytest.mark.parametrize("n_thermals", [pytest.param(1, marks=pytest.mark.slow), 2,
-                                        pytest.param(4, marks=pytest.mark.slow)])
+# each field size compiles its own flights (about 28 s of the default suite)
+@pytest.mark.slow
+@pytest.mark.parametrize("n_thermals", [1, 2, 4])
 def test_any_thermal_field_flies_stacked_over_agents(three_paper_agents, n_thermals):
     """sweeps.flight_params(table, updraft=ThermalField(...)) through
     agents.evaluate: one R per agent, each equal to that agent flown alone; the

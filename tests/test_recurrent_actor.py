@@ -70,6 +70,8 @@ CONFIG = agents.TD3Config(
     actor_gru_width=8)
 
 
+# a whole learner's compile and a checkpoint: about 41 s of the default suite
+@pytest.mark.slow
 def test_a_gru_learner_trains_checkpoints_and_flies(tmp_path):
     state, metrics = jax.jit(agents.make_train(CONFIG, ENV, PARAMS))(
         jax.random.PRNGKey(5))

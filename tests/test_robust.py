@@ -98,6 +98,8 @@ def test_soaring_and_the_stress_case_on_hand_made_rows():
     assert "| tau+V_w | 2 | 0.600 | gedeon | 0.750 | no |" in text
     assert "| all | 12 | 0.800 | gedeon | 0.875 | yes |" in text
     assert "The smallest cue sets that soar everywhere (1 cue): tau." in text
+    # the paper's answer, in its order, for the sets flown (tau + a_w was not)
+    assert ("here: worst tau+V_w 0.600 in gedeon; tau 0.600 in gedeon." in text)
     stress = "\n".join(analysis.stress_section(
         rows, analysis.table(rows, optimum, conds), conds))
     assert "| tau+V_w | 3 of 3 | 900 | 300 |" in stress
@@ -275,22 +277,42 @@ def test_the_reference_is_at_least_every_source():
         5, 6.5, 7]
 
 
-# turbulence: 196 s of the default suite under load, so behind the slow marker
-@pytest.mark.parametrize("name", ["paper", pytest.param("turbulence-light",
-                                                        marks=pytest.mark.slow)])
-def test_a_flown_flight_replayed_open_loop_scores_its_R_and_warms_B2(name):
-    """B3's flights from two starts, their actions replayed open loop by B2's
-    exact scorer, give the flights' own R (the air is frozen per start), and B2
-    warm-started from them alone scores them so and keeps at least that."""
-    from pilots.optimum import optimise_starts, rollout
-
+def _classical_flights(name: str):
+    """(condition params from starts 0 and 1, B3's rows, its actions) in ``name``."""
     condition = {c.name: c for c in robust.CONDITIONS}[name]
     key = robust.condition_key(0, name)
     rows, actions = robust.fly_classical(condition, key)
     params = [robust.condition_params(condition, s, (), key) for s in (0, 1)]
+    return params, rows, actions
+
+
+# turbulence: 196 s of the default suite under load, so behind the slow marker
+@pytest.mark.parametrize("name", ["paper", pytest.param("turbulence-light",
+                                                        marks=pytest.mark.slow)])
+def test_a_flown_flight_replayed_open_loop_scores_its_R(name):
+    """B3's flights from two starts, their actions replayed open loop by B2's
+    exact scorer, give the flights' own R (the air is frozen per start); B2
+    refuses seeds that are not one set per start, before it compiles."""
+    from pilots.optimum import optimise_starts, rollout
+
+    params, rows, actions = _classical_flights(name)
     for s in (0, 1):
         replayed, _ = rollout(params[s], jax.numpy.asarray(actions[s]))
         assert float(replayed) == pytest.approx(rows[s]["R"], rel=1e-4, abs=0.5)
+    with pytest.raises(ValueError, match="one set per start"):
+        optimise_starts(params, jax.random.PRNGKey(1), restarts=1, iterations=2,
+                        fine_iterations=1, init_actions=actions[:3, None])
+
+
+# B2's gradient compile: about 60 s of the default suite, so behind the slow marker
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["paper", "turbulence-light"])
+def test_B2_warm_started_from_flown_flights_keeps_at_least_them(name):
+    """B2 warm-started from B3's flights alone scores them as flown and keeps at
+    least that."""
+    from pilots.optimum import optimise_starts
+
+    params, rows, actions = _classical_flights(name)
     result = optimise_starts(params, jax.random.PRNGKey(1), restarts=1,
                              iterations=2, fine_iterations=1,
                              init_actions=actions[:2, None])
@@ -301,6 +323,4 @@ def test_a_flown_flight_replayed_open_loop_scores_its_R_and_warms_B2(name):
         # 3,728 J/kg from start 0, +5.9 of 4,535 from start 1: 0.13 %)
         assert float(result.R[s]) >= float(result.init_R[s])
         assert float(result.init_R[s]) == pytest.approx(rows[s]["R"], rel=1e-2)
-    with pytest.raises(ValueError, match="one set per start"):
-        optimise_starts(params, jax.random.PRNGKey(1), restarts=1, iterations=2,
-                        fine_iterations=1, init_actions=actions[:3, None])
+

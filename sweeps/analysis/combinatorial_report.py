@@ -17,7 +17,6 @@ from sweeps.analysis.combinatorial import interval_text, set_label
 from sweeps.analysis.combinatorial_beside import beside_lines
 from sweeps.analysis.provenance import provenance_lines
 from sweeps.analysis.report import (
-    STAGE_ORDER,
     _stage_times,
     seconds,
     timed_steps,
@@ -118,8 +117,9 @@ def _throughput(manifest: Manifest, spec: dict, n_agents: int) -> list[str]:
     if "train" in times:
         steps, timed, n_chunks = timed_steps(manifest, spec)
         rate = n_agents * steps / times["train"]
-        total = sum(v for k, v in times.items() if k in STAGE_ORDER
-                    and k != "train_first_chunk_incl_compile")
+        # every stage the table lists (s5 included), the first chunk once
+        total = sum(v for k, v in times.items()
+                    if k != "train_first_chunk_incl_compile")
         lines += ["", f"End to end (the stages above): {seconds(total)}. "
                   f"Training: {n_agents} agents x {steps:,} steps "
                   f"in {times['train']:,.0f} s: {rate:,.0f} agent-steps/s "
@@ -129,9 +129,14 @@ def _throughput(manifest: Manifest, spec: dict, n_agents: int) -> list[str]:
     return lines
 
 
+#: The presets of B1 at the study's scale (FULL_PRESETS "full" and "real-air"):
+#: every other one is a preview.
+STUDY_SCALE = ("full", "full-real-air")
+
+
 def _preview(spec: dict) -> list[str]:
     """A warning line for the small presets: their numbers are not the study's."""
-    if spec["preset"] == "full":
+    if spec["preset"] in STUDY_SCALE:
         return []
     return [f"**A preview** ({spec['preset']}): the whole pipeline at a small budget"
             " (fewer agents and steps than the full preset); its rankings and "

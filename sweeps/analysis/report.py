@@ -54,7 +54,7 @@ def _s4_by_combo(summary: dict) -> dict[str, float]:
 
 #: The order stage times are listed in (others follow, by name).
 STAGE_ORDER = ("train", "train_first_chunk_incl_compile", "evaluate", "optimum",
-               "figures", "animation", "report")
+               "figures", "animation", "s5", "report")
 
 
 def seconds(s: float) -> str:

@@ -15,6 +15,7 @@ from sweeps.analysis import cue_families
 from sweeps.analysis.combinatorial import cues_of
 from sweeps.analysis.cue_families import SOARS, STRESS_CONDITIONS
 from sweeps.analysis.intervals import BOOTSTRAP_SEED, group_seed, mean_interval
+from sweeps.analysis.paper_numbers import S4_RANKING_TOP
 from sweeps.analysis.provenance import provenance_lines
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.results import read_csv, write_json
@@ -210,7 +211,20 @@ def soaring_section(fractions: dict[str, dict[str, np.ndarray]], conditions
                    f"{'cue' if size == 1 else 'cues'}): {', '.join(fewest)}."
                    if fewest else "No cue set soars everywhere; the closest is "
                    f"{max(order, key=lambda p: medians[p][worst(p)])}."), ""]
-    return lines
+    return lines + _papers_answer(medians, worst)
+
+
+def _papers_answer(medians: dict[str, dict[str, float]], worst) -> list[str]:
+    """The paper's answer for its own air (S4_RANKING_TOP, section 3.3.2) here:
+    each of its sets' worst median fraction and where, for the sets flown."""
+    by_cues = {frozenset(cues_of(p)): p for p in medians}
+    flown = [by_cues[k] for k in (frozenset(cues_of(t)) for t in S4_RANKING_TOP)
+             if k in by_cues]
+    if not flown:
+        return []
+    said = "; ".join(f"{p} {medians[p][worst(p)]:.3f} in {worst(p)}" for p in flown)
+    return [f"The paper's answer for its own air ({', '.join(S4_RANKING_TOP)}, "
+            f"best first, section 3.3.2), here: worst {said}.", ""]
 
 
 def _families(run_path: Path, fractions: dict, conditions) -> list[str]:
