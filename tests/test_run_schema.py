@@ -20,9 +20,11 @@ from sweeps.storage.rundir import RunDir, git_revision
 ROOT = Path(__file__).resolve().parents[1]
 #: The committed top-level run folders, and every folder whose report the slow
 #: redraw test draws again.
-COMMITTED = ("paper-run", "full-run", "real-air-run", "real-air-70k-run")
+COMMITTED = ("paper-run", "full-run", "real-air-run", "real-air-70k-run",
+             "full-real-air-run")
 REDRAWN = ("paper-run", "full-run", "paper-run/robust", "real-air-run",
-           "real-air-run/robust", "real-air-70k-run", "real-air-70k-run/robust")
+           "real-air-run/robust", "real-air-70k-run", "real-air-70k-run/robust",
+           "full-real-air-run", "full-real-air-run/robust")
 DATA = Path(__file__).resolve().parent / "data"
 DRAWN_BY = "This report drawn by git "
 
@@ -72,9 +74,22 @@ def test_the_70k_real_air_run_is_the_preset_at_twice_the_steps():
     assert StudySpec.from_dict(manifest.spec) == want
 
 
+def test_the_real_air_b1_is_todays_preset_from_a_clean_tree():
+    """docs/full-real-air-run is `glider-sweep full --preset real-air` from a
+    clean committed tree (schema 6), and its robust/ flew its own agents against
+    docs/real-air-run/robust's reference, also from a clean tree."""
+    manifest = RunDir.read_manifest(ROOT / "docs/full-real-air-run")
+    assert manifest.schema_version == 6 and manifest.git_dirty is False
+    assert StudySpec.from_dict(manifest.spec) == FULL_PRESETS["real-air"]
+    s5 = RunDir.read_manifest(ROOT / "docs/full-real-air-run/robust")
+    assert s5.git_dirty is False and s5.built_on == {
+        "agents": "docs/full-real-air-run", "reference": "docs/real-air-run/robust"}
+
+
 @pytest.mark.parametrize(("folder", "version"), [("paper-run", 4),
                                                  ("real-air-run", 6),
-                                                 ("real-air-70k-run", 6)])
+                                                 ("real-air-70k-run", 6),
+                                                 ("full-real-air-run", 6)])
 def test_committed_agents_load_with_their_learner_config(folder, version):
     """A committed agents.json's migrated config (schema 3 lacks the policy's
     window) equals the one its spec gives today, so its policies load."""
@@ -181,6 +196,9 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
     for name in ("real-air-run", "real-air-70k-run"):
         report.write_report(copies[name])
         robust_analysis.redraw(copies[f"{name}/robust"], what)
+    robust_analysis.redraw(copies["full-real-air-run/robust"], what)
+    combinatorial_figures.make_all(copies["full-real-air-run"])
+    combinatorial_report.write_report(copies["full-real-air-run"])  # reads robust/
     for name, folder in copies.items():
         diff = _differing_lines(ROOT / "docs" / name / "report.md",
                                 folder / "report.md")
@@ -189,8 +207,10 @@ def test_committed_reports_redraw_from_their_folders(tmp_path):
              "fig13_aw_pairs", "fig16_retrained", "training_curves")
     same = ["full-run/summary.json", "paper-run/robust/summary.json",
             "paper-run/robust/robust.png",
-            *(f"{name}/robust/{file}" for name in ("real-air-run", "real-air-70k-run")
+            *(f"{name}/robust/{file}" for name in ("real-air-run", "real-air-70k-run",
+                                                    "full-real-air-run")
               for file in ("summary.json", "robust.png")),
+            "full-real-air-run/summary.json",
             *(f"full-run/figures/{f.name}" for f in
               (ROOT / "docs/full-run/figures").glob("*.png")),
             *(f"paper-run/figures/{name}.png" for name in paper)]
