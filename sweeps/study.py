@@ -121,7 +121,6 @@ def train_stage(run: RunDir, spec: StudySpec, on_chunk) -> None:
     """S0 + S4: train, snapshot after every chunk, save the kept policies."""
     trainer = BatchTrainer(spec)
     validator = select.Validator(spec, trainer.table)
-
     validated = select.snapshot_chunks(trainer.n_chunks, spec.snapshot)
 
     def snapshot(k: int, state) -> None:

@@ -323,4 +323,3 @@ def test_B2_warm_started_from_flown_flights_keeps_at_least_them(name):
         # 3,728 J/kg from start 0, +5.9 of 4,535 from start 1: 0.13 %)
         assert float(result.R[s]) >= float(result.init_R[s])
         assert float(result.init_R[s]) == pytest.approx(rows[s]["R"], rel=1e-2)
-

@@ -22,6 +22,7 @@ from sweeps.analysis.report import (
     timed_steps,
     untimed_chunks_note,
 )
+from sweeps.spec import FULL_PRESETS
 from sweeps.storage.atomic import atomic_write_text
 from sweeps.storage.schema import BESIDE, REPORT, S5_FOLDER, Manifest, read_summary
 
@@ -129,9 +130,9 @@ def _throughput(manifest: Manifest, spec: dict, n_agents: int) -> list[str]:
     return lines
 
 
-#: The presets of B1 at the study's scale (FULL_PRESETS "full" and "real-air"):
-#: every other one is a preview.
-STUDY_SCALE = ("full", "full-real-air")
+#: The saved names of B1's presets at the study's scale: every other one is a
+#: preview.
+STUDY_SCALE = tuple(FULL_PRESETS[k].preset for k in ("full", "real-air"))
 
 
 def _preview(spec: dict) -> list[str]:
