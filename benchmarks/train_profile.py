@@ -2,6 +2,7 @@
 preset's, per agent-step, in this one process.
 
     python benchmarks/train_profile.py [--agents 21] [--steps 1000] [--repeats 5]
+        [--preset full|real-air]
 
 One vmapped group of --agents agents (the study trains groups of 21 per device,
 sweeps.stages.train) on one XLA device. Each part is its own compiled function,
@@ -9,7 +10,8 @@ timed after a warm-up call; every figure is the median of --repeats calls:
 
 - chunk: agents.make_train_chunks's run_chunk over --steps env steps, with the
   paper preset's TD3 settings (a critic update every step, 100k buffer) and the
-  full study's (update_every 2, buffer of its 30k steps), side by side (ratio);
+  --preset's B1 (full: the paper's air; real-air: issue 35's run, its mixture of
+  real air in the env), side by side (ratio);
 - env step (auto-reset, the random start heading of a reset included), reset
   alone, acting (the actor's forward pass), buffer add, buffer sample (gather
   of a 256 batch), critic update, actor + target update: each scanned --steps
@@ -37,8 +39,7 @@ import jax.numpy as jnp
 import agents
 from agents.td3.replay import ReplayStep, replay_add, replay_gather
 from agents.td3.update import Nets, actor_update, critic_update
-from glider_jax import SoaringEnv
-from sweeps.recipe import td3_config, train_params
+from sweeps.recipe import td3_config, train_params, training_env
 from sweeps.spec import FULL_PRESETS, PRESETS
 from sweeps.stages import select
 
@@ -58,7 +59,7 @@ def median_seconds(fn, args, repeats: int) -> float:
 def _setup(spec, n: int):
     """(config, env, batched params, batched initial train states)."""
     cfg = td3_config(spec)
-    env = SoaringEnv()
+    env = training_env(spec)
     agent = spec.agents()[-1]
     params = jax.tree.map(lambda x: jnp.stack([x] * n), train_params(spec, agent))
     keys = jax.random.split(jax.random.PRNGKey(0), n)
@@ -166,9 +167,11 @@ def main() -> None:
     ap.add_argument("--agents", type=int, default=21)
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--preset", choices=("full", "real-air"), default="full",
+                    help="the B1 preset profiled (glider-sweep full --preset)")
     args = ap.parse_args()
     n, steps = args.agents, args.steps
-    paper, full = PRESETS["paper"], FULL_PRESETS["full"]
+    paper, full = PRESETS["paper"], FULL_PRESETS[args.preset]
     paper_rate, _ = chunk_rate(paper, n, steps, args.repeats)
     small = dataclasses.replace(paper, buffer_size=full.buffer_size)
     small_rate, _ = chunk_rate(small, n, steps, args.repeats)
@@ -178,7 +181,8 @@ def main() -> None:
           f"  paper preset (update every step, buffer 100k): {paper_rate:,.0f}\n"
           f"  the same, buffer {full.buffer_size:,}: {small_rate:,.0f} "
           f"(x{small_rate / paper_rate:.2f})\n"
-          f"  full study (update every 2 s, buffer {full.buffer_size:,}): "
+          f"  {full.preset} (update every {full.update_every} s, buffer "
+          f"{full.buffer_size:,}): "
           f"{full_rate:,.0f} (x{full_rate / paper_rate:.2f} the paper preset's)")
     parts = part_seconds(cfg, env, params, state, steps, args.repeats)
     chunk_us = 1e6 / full_rate
@@ -186,7 +190,7 @@ def main() -> None:
             if per is not None]
     rows += [(k, 1e6 * v) for k, v in amortised_seconds(full, state, n,
                                                         args.repeats).items()]
-    print(f"\n| part (full study's settings) | us per agent-step | share of the "
+    print(f"\n| part ({full.preset}'s settings) | us per agent-step | share of the "
           f"loop's {chunk_us:.0f} us |\n|---|---:|---:|")
     for name, us in rows:
         print(f"| {name} | {us:.1f} | {us / chunk_us:.2f} |")

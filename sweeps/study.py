@@ -33,9 +33,10 @@ from sweeps.stages.mask import candidate_table, masking_flights, own_flights
 from sweeps.stages.optimum import run_optimum
 from sweeps.stages.pilot import pilot_flights
 from sweeps.stages.train import BatchTrainer, train_all
+from sweeps.storage.optimum_reuse import copy_optimum, optimum_source
 from sweeps.storage.policies import load_policies, read_selection, save_policies
 from sweeps.storage.results import write_csv, write_json
-from sweeps.storage.rundir import RunDir
+from sweeps.storage.rundir import RunDir, portable
 from sweeps.storage.schema import (
     AGENT_TABLE,
     AGENTS,
@@ -197,10 +198,19 @@ def optimum_stage(run: RunDir, spec: StudySpec) -> None:
     folder = run.path / OPTIMUM
     if (folder / OPTIMUM_CSV).is_file():  # written by an attempt killed after it
         return
+    starts = [EVAL_STARTS[s] for s in spec.eval_starts]
+    source = optimum_source(spec, starts, [str(d) for d in jax.devices()])
+    if source is not None and source.resolve() != run.path.resolve():
+        if is_main():  # the same bits as computing it (sweeps.storage.optimum_reuse)
+            copy_optimum(source, folder)
+        run.manifest.built_on[OPTIMUM] = portable(source)
+        run.save()
+        sync(f"optimum: taken from {source}")
+        return
     run_optimum(folder, restarts=spec.optimum_restarts,
                 iterations=spec.optimum_iterations,
                 fine_iterations=spec.optimum_fine_iterations, key_seed=spec.seed,
-                starts=[EVAL_STARTS[s] for s in spec.eval_starts])
+                starts=starts)
 
 
 def _animation(run: RunDir, spec: StudySpec) -> None:

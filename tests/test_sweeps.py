@@ -192,24 +192,33 @@ def test_kept_policy_is_the_best_validated_snapshot(tiny_run):
                                   len(files) - 1 - np.argmax(val[::-1], axis=0))
     leaves = jax.tree.leaves(policy)
     env = flight_env(spec)
+    tight = []
     for a, agent in enumerate(table):
         k = chosen["kept_chunk"][a]
         snap = np.load(files[k])
         for j, leaf in enumerate(leaves):
             np.testing.assert_array_equal(np.asarray(leaf[a]), snap[f"leaf_{j}"][a])
         one = jax.tree.map(lambda x, a=a: x[a], policy)
-        got = [float(agents.evaluate(
+        got = np.array([float(agents.evaluate(
             one, env, eval_params(agent.train_start, agent.cues).replace(
                 start_heading=float(h)), jax.random.PRNGKey(2), episodes=1)[0])
             for h in validation_headings(spec.train_heading_spread_deg,
-                                         spec.validation_headings)]
-        # one flight at a time against the study's sharded blocks: float32
-        # rounding apart. R is a difference of specific energies of order 1e4
-        # J/kg, so the rounding scales with those, not with R: 0.026 J/kg was
-        # measured at R = -203 (1e-5 of 1e4 J/kg is 0.1); snapshots differ by
-        # far more
-        assert np.mean(got) == pytest.approx(chosen["validation_R"][a], rel=1e-4,
-                                             abs=0.1)
+                                         spec.validation_headings)])
+        # One flight at a time against the study's sharded blocks: float32
+        # rounding apart, which a flight amplifies. R is a difference of specific
+        # energies of order 1e4 J/kg, so the rounding scales with those: 0.026
+        # J/kg was measured at R = -203 (1e-5 of 1e4 J/kg is 0.1). Where an
+        # agent's flights swing from -300 to 6,000 J/kg with the heading, a
+        # rounding step grows along the flight: 1.5 J/kg in the mean of 16
+        # was measured on an AVX-512 CPU, 2.5e-4 of its largest flight.
+        diff = abs(np.mean(got) - chosen["validation_R"][a])
+        tight.append(diff <= 0.1 + 1e-4 * abs(chosen["validation_R"][a]))
+        bound = 1e-3 * np.max(np.abs(got))
+        assert diff <= bound, (a, got, chosen["validation_R"][a])
+        # and the snapshots differ by far more than that bound
+        others = np.delete(val[:, a], k)
+        assert np.min(np.abs(others - val[k, a])) > 10 * bound
+    assert np.mean(tight) >= 0.5  # most agents agree to the rounding alone
 
 
 def test_rollouts_compile_once_across_stages(tiny_run):
