@@ -88,13 +88,15 @@ class BatchTrainer:
         Measured on the quick preset's 84 agents over 2 CPU devices: 3854
         agent-steps/s in groups of 21 against 3363 for one vmap of all 42 per
         device (3189 for one group of 42), as small batched matmuls run faster.
+        The groups run in a loop whose carry is the whole (donated) state: each
+        group is sliced out, trained and written back in place
+        (train_groups_in_place), so a chunk holds one copy of the replay.
         """
         local = n_agents // self.mesh.size
         group = max(1, min(-(-local // GROUPS_PER_DEVICE), MAX_GROUP_AGENTS))
 
         def local_chunk(state, params):
-            return jax.lax.map(lambda sp: chunk_one(*sp), (state, params),
-                               batch_size=group)
+            return train_groups_in_place(jax.vmap(chunk_one), state, params, group)
 
         spec = jax.sharding.PartitionSpec(AGENT_AXIS)
         return jax.shard_map(local_chunk, mesh=self.mesh, in_specs=(spec, spec),
@@ -112,6 +114,37 @@ class BatchTrainer:
         return agents.restore_checkpoint(path, self.config, self.env,
                                          self.env.default_params,
                                          sharding=self.sharding)
+
+
+def train_groups_in_place(batched_chunk, state, params, group: int):
+    """``batched_chunk(state, params) -> (state, metrics)`` over the leading
+    (agent) axis, ``group`` agents at a time: a ``fori_loop`` whose carry holds
+    the whole state and the metrics, each group taken out with
+    ``dynamic_slice`` and written back with ``dynamic_update_slice``, in place
+    when the state is donated. ``lax.map`` stacked every group's new state
+    beside the old: for B1's 820 agents (a 3.08 GiB state) XLA's temporaries
+    were 2.18 GiB per device against 0.10 here, and a chunk peaked at 9.33 GiB
+    against 5.04 (benchmarks/train_memory.py). Bit-identical to it on the
+    full-tiny preset's 182 agents (groups of 21 and a remainder of 7). A last,
+    smaller group takes the agents that ``group`` does not divide."""
+    n = jax.tree.leaves(state)[0].shape[0]
+    group = min(group, n)
+    full, rest = divmod(n, group)
+    cut = lambda tree, i, size: jax.tree.map(  # noqa: E731
+        lambda x: jax.lax.dynamic_slice_in_dim(x, i, size, 0), tree)
+    put = lambda tree, part, i: jax.tree.map(  # noqa: E731
+        lambda x, y: jax.lax.dynamic_update_slice_in_dim(x, y, i, 0), tree, part)
+    one = jax.eval_shape(batched_chunk, cut(state, 0, group), cut(params, 0, group))
+    metrics = jax.tree.map(lambda m: jnp.zeros((n, *m.shape[1:]), m.dtype), one[1])
+
+    def run(i, size, carry):
+        state, metrics = carry
+        new, out = batched_chunk(cut(state, i, size), cut(params, i, size))
+        return put(state, new, i), put(metrics, out, i)
+
+    carry = jax.lax.fori_loop(0, full, lambda g, c: run(g * group, group, c),
+                              (state, metrics))
+    return run(full * group, rest, carry) if rest else carry
 
 
 def _refuse_lost_finals(trainer: BatchTrainer, state) -> None:
