@@ -15,8 +15,9 @@ split over --devices CPU devices, keys fold_in(PRNGKey(0), i) as the train
 command's. After every chunk (TD3 5,000 env steps, SHAC 8,192) each agent flies
 the eight evaluation starts of sweeps.spec (EVAL_STARTS, heading +x, its own
 cues, the study's flight env) and the script records each seed's eight-start
-mean R (J/kg) of its current policy, the training wall time so far (chunks
-only, the first one's compilation included; evaluation left out) and the env
+mean R (J/kg) of its current policy, the training wall time so far (init
+and chunks; their compilation is timed apart, before them, and evaluation left
+out) and the env
 steps per agent (SHAC: all its envs together); for SHAC also the actor
 gradient's global norm before clipping (mean and largest over the chunk's
 windows and seeds) and the share of windows clipped. The table gives median /
@@ -149,11 +150,19 @@ def run(cues: str, learner: str, args, mesh, update_every=None, actor=None
     steps = args.shac_steps if learner == "shac" else args.td3_steps
     spec = study_spec(cues, learner, args.seeds, steps, update_every, actor)
     cfg, params, keys, init, chunk, n = _compiled(spec, mesh)
-    params = shard_batch(params, mesh)
+    params, keys = shard_batch(params, mesh), shard_batch(np.asarray(keys), mesh)
+    # compiled ahead and timed apart; the calls below find the compilations
+    # in JAX's cache
     t0 = time.perf_counter()
-    state = init(shard_batch(np.asarray(keys), mesh), params)
+    init.lower(keys, params).compile()
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    state = init(keys, params)
     jax.block_until_ready(state)
     train_s, rows = time.perf_counter() - t0, []
+    t0 = time.perf_counter()
+    chunk.lower(state, params).compile()
+    compile_s += time.perf_counter() - t0
     for k in range(n):
         t = time.perf_counter()
         state, metrics = chunk(state, params)
@@ -164,8 +173,10 @@ def run(cues: str, learner: str, args, mesh, update_every=None, actor=None
                "mean_R_per_seed": per_seed, **_gradient_stats(metrics)}
         rows.append(row)
         print(f"  {learner:4s} {cues:8s} {_progress(row)}", flush=True)
+    print(f"  {learner:4s} {cues:8s} compile {compile_s:.0f} s (apart from train s)",
+          flush=True)
     return {"cues": cues, "learner": _label(learner, cfg), "config": cfg.to_dict(),
-            "rows": rows}
+            "compile_s": compile_s, "rows": rows}
 
 
 def _label(learner: str, cfg) -> str:
@@ -203,13 +214,14 @@ def print_table(results: list[dict]) -> None:
                   f"{row['train_s']:.0f} | {np.median(x):,.0f} / {max(x):,.0f} / "
                   f"{min(x):,.0f} | {g} |")
     print("\n| cues | bar (J/kg) | learner | first median >= bar: train s, env "
-          "steps |")
-    print("|---|---:|---|---|")
+          "steps | compile s |")
+    print("|---|---:|---|---|---:|")
     for r in results:
         bar = BARS.get(r["cues"], 6000.0)
         hit = time_to_bar(r, bar)
         cell = f"{hit[0]:.0f} s, {hit[1]:,}" if hit else "not reached"
-        print(f"| {r['cues']} | {bar:,.0f} | {r['learner']} | {cell} |")
+        print(f"| {r['cues']} | {bar:,.0f} | {r['learner']} | {cell} | "
+              f"{r['compile_s']:.0f} |")
 
 
 def main() -> None:
