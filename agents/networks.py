@@ -58,6 +58,24 @@ class Actor(nn.Module):
         return jnp.tanh(MLP(self.hidden, self.action_dim, self.matmul_dtype)(obs))
 
 
+def orthogonal_by_polar(key: jax.Array, shape, dtype=jnp.float32) -> jax.Array:
+    """A uniformly random orthogonal matrix (Haar: the polar factor of a Gaussian
+    matrix), ``shape`` (n, n), by Newton-Schulz iterations X <- (3 X - X X^T X) / 2
+    from the Gaussian scaled to unit Frobenius norm (every singular value in
+    (0, 1], each driven to 1), matmuls only.
+
+    flax's default recurrent init (``orthogonal``) takes a LAPACK QR; vmapped
+    over a batch of agents, jax 0.10.2's batched CPU QR (lapack_sorgqr_ffi's
+    ParallelBatchMap) waited forever with every thread idle (8 GRU agents, one
+    or two devices), so the GRU's recurrent kernels are drawn this way."""
+    if len(shape) != 2 or shape[0] != shape[1]:
+        raise ValueError(f"orthogonal_by_polar: shape = {shape}; allowed: (n, n)")
+    x = jax.random.normal(key, shape, jnp.float32)
+    x = x / jnp.linalg.norm(x)
+    x = jax.lax.fori_loop(0, 60, lambda _, x: 1.5 * x - 0.5 * x @ x.T @ x, x)
+    return x.astype(dtype)
+
+
 class RecurrentActor(nn.Module):
     """A GRU over the policy's window, then an MLP head: window (..., (frames +
     1) * frame_dim + last_action_dim), newest frame first as the trainer keeps
@@ -86,7 +104,8 @@ class RecurrentActor(nn.Module):
             raise ValueError(f"RecurrentActor: a window of {window.shape[-1]} "
                              f"numbers is not {n} frames + {self.last_action_dim}")
         seq = window[..., : n * frame_dim].reshape(window.shape[:-1] + (n, frame_dim))
-        cell = nn.GRUCell(features=self.gru_width)
+        cell = nn.GRUCell(features=self.gru_width,
+                          recurrent_kernel_init=orthogonal_by_polar)
         state = jnp.zeros(window.shape[:-1] + (self.gru_width,), jnp.float32)
         for t in reversed(range(n)):  # oldest frame first
             state, _ = cell(state, seq[..., t, :].astype(jnp.float32))

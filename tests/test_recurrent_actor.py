@@ -102,3 +102,22 @@ def test_bad_actor_settings_name_the_field():
         agents.validate_config(CONFIG.replace(actor_gru_width=0))
     with pytest.raises(ValueError, match="the gru actor with learner 'td3'"):
         StudySpec(actor="gru", learner="shac")
+
+
+def test_recurrent_kernels_are_orthogonal_without_a_lapack_qr():
+    """orthogonal_by_polar gives orthogonal matrices of both determinants
+    (uniform over O(n), as flax's orthogonal init) from matmuls alone: vmapped
+    over agents it never reaches the batched CPU QR that hung 8 GRU agents."""
+    from agents.networks import orthogonal_by_polar
+
+    draw = jax.vmap(lambda k: orthogonal_by_polar(k, (64, 64)))
+    keys = jax.random.split(jax.random.PRNGKey(0), 16)
+    qs = np.asarray(jax.jit(draw)(keys), np.float64)
+    for q in qs:
+        np.testing.assert_allclose(q.T @ q, np.eye(64), atol=2e-6)
+    signs = np.sign(np.linalg.det(qs))
+    assert set(signs) == {-1.0, 1.0}, signs
+    hlo = jax.jit(draw).lower(keys).as_text()
+    assert "lapack" not in hlo and "householder" not in hlo.lower()
+    with pytest.raises(ValueError, match="shape"):
+        orthogonal_by_polar(keys[0], (3, 4))
