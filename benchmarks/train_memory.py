@@ -50,12 +50,11 @@ def _lax_map_trainer(base):
     import jax
 
     from sweeps.distributed import AGENT_AXIS
-    from sweeps.stages.train import GROUPS_PER_DEVICE, MAX_GROUP_AGENTS
+    from sweeps.stages.train import group_size
 
     class LaxMapTrainer(base):
         def _per_device(self, chunk_one, n_agents: int):
-            local = n_agents // self.mesh.size
-            group = max(1, min(-(-local // GROUPS_PER_DEVICE), MAX_GROUP_AGENTS))
+            group = group_size(n_agents // self.mesh.size)
 
             def local_chunk(state, params):
                 return jax.lax.map(lambda sp: chunk_one(*sp), (state, params),

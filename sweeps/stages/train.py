@@ -34,6 +34,12 @@ def agent_keys(spec: StudySpec, n: int) -> jax.Array:
     return jax.vmap(lambda i: jax.random.fold_in(root, i))(jnp.arange(n))
 
 
+def group_size(local_agents: int) -> int:
+    """Agents per vmapped group on a device holding ``local_agents``: at least
+    GROUPS_PER_DEVICE groups, of at most MAX_GROUP_AGENTS."""
+    return max(1, min(-(-local_agents // GROUPS_PER_DEVICE), MAX_GROUP_AGENTS))
+
+
 def padded_size(n_agents: int, n_devices: int) -> int:
     """The batch size that trains ``n_agents`` on every one of ``n_devices``: n
     itself when the devices divide it, else the next multiple of their count (the
@@ -92,8 +98,7 @@ class BatchTrainer:
         group is sliced out, trained and written back in place
         (train_groups_in_place), so a chunk holds one copy of the replay.
         """
-        local = n_agents // self.mesh.size
-        group = max(1, min(-(-local // GROUPS_PER_DEVICE), MAX_GROUP_AGENTS))
+        group = group_size(n_agents // self.mesh.size)
 
         def local_chunk(state, params):
             return train_groups_in_place(jax.vmap(chunk_one), state, params, group)

@@ -21,11 +21,11 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import shutil
 from pathlib import Path
 from typing import Any
 
+from sweeps.storage.atomic import atomic_path
 from sweeps.storage.rundir import _git, read_json, versions
 from sweeps.storage.schema import MANIFEST, OPTIMUM, OPTIMUM_CSV, OPTIMUM_TRAJECTORIES
 
@@ -111,6 +111,5 @@ def copy_optimum(source: Path, folder: Path) -> None:
     file, the CSV last (a folder with the CSV holds a finished B2)."""
     folder.mkdir(parents=True, exist_ok=True)
     for name in (OPTIMUM_TRAJECTORIES, OPTIMUM_CSV):
-        tmp = folder / f".{name}.tmp"
-        shutil.copyfile(source / OPTIMUM / name, tmp)
-        os.replace(tmp, folder / name)
+        with atomic_path(folder / name) as tmp:
+            shutil.copyfile(source / OPTIMUM / name, tmp)
